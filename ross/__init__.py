@@ -1,0 +1,3 @@
+"""ROSS: Radar Off-road Semantic Segmentation."""
+
+__version__ = "0.1.0"

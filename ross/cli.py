@@ -1,0 +1,49 @@
+"""The ``ross`` console command: ``ross <subcommand> [args...]``.
+
+Each subcommand lives in its own module with a ``main(argv: list[str]) -> int``; this file
+only dispatches and turns a :class:`~ross.errors.RossError` into one line and exit code 2.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+from ross.errors import RossError
+
+#: subcommand -> (module, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "classes": ("ross.commands.classes", "print a class configuration's RELLIS-3D remap"),
+    "report": ("ross.analysis.report", "the paper's results table from results.json files"),
+    "sim": ("ross.sim.command", "generate digital-twin sequences (Hydra overrides)"),
+    "radar": ("ross.commands.radar", "radar tools: `ross radar cart` polar -> Cartesian PNGs"),
+    "labels": ("ross.datasets.labelgen.command", "generate radar labels and HDF5 files (Hydra overrides)"),
+}
+
+
+def usage() -> str:
+    lines = ["usage: ross <subcommand> [args...]", "", "subcommands:"]
+    lines += [f"  {name:<10} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``ross`` command."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] in ("-h", "--help"):
+        print(usage())
+        return 0 if argv else 2
+    name, rest = argv[0], argv[1:]
+    if name not in SUBCOMMANDS:
+        print(f"ross: unknown subcommand {name!r}\n\n{usage()}", file=sys.stderr)
+        return 2
+    module = importlib.import_module(SUBCOMMANDS[name][0])
+    try:
+        return int(module.main(rest) or 0)
+    except RossError as e:
+        print(f"ross {name}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

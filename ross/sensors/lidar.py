@@ -1,0 +1,41 @@
+"""LIDAR scans on disk: RELLIS-3D / SemanticKITTI ``.bin`` points and ``.label`` ids."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ross.errors import RossDataError
+
+
+def read_bin(path: str | Path) -> np.ndarray:
+    """Points ``(N, 4)`` float32 x, y, z, intensity from a ``.bin`` file."""
+    path = Path(path)
+    if not path.is_file():
+        raise RossDataError(f"{path}: lidar scan file not found")
+    raw = np.fromfile(path, dtype=np.float32)
+    if raw.size % 4:
+        raise RossDataError(f"{path}: size {raw.size * 4} bytes is not a multiple of 16 (float32 x,y,z,i)")
+    return raw.reshape(-1, 4)
+
+
+def read_label(path: str | Path, num_points: int | None = None) -> np.ndarray:
+    """Semantic ids ``(N,)`` uint16 from a ``.label`` file (class = value & 0xFFFF)."""
+    path = Path(path)
+    if not path.is_file():
+        raise RossDataError(f"{path}: lidar label file not found")
+    raw = np.fromfile(path, dtype=np.uint32)
+    if num_points is not None and raw.size != num_points:
+        raise RossDataError(f"{path}: {raw.size} labels for {num_points} points")
+    return (raw & 0xFFFF).astype(np.uint16)
+
+
+def write_bin(path: str | Path, points: np.ndarray) -> None:
+    """Write ``(N, 4)`` float32 points as a ``.bin`` file."""
+    np.ascontiguousarray(points, dtype=np.float32).tofile(path)
+
+
+def write_label(path: str | Path, labels: np.ndarray) -> None:
+    """Write ``(N,)`` semantic ids as a uint32 ``.label`` file (instance bits 0)."""
+    np.ascontiguousarray(labels, dtype=np.uint32).tofile(path)

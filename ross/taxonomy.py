@@ -1,0 +1,99 @@
+"""The RELLIS-3D ontology and the class merges of the ROSS paper.
+
+Ids on disk are RELLIS-3D ids (0 = void). A *class configuration* groups RELLIS class
+names into training classes; :func:`build_remap` turns it into a 256-entry lookup table
+RELLIS id -> training id, with :data:`IGNORE_INDEX` (255) for everything not in a group.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from ross.errors import RossConfigError, RossDataError
+
+IGNORE_INDEX = 255
+
+#: RELLIS-3D id -> (name, RGB colour), as in the dataset's ontology.
+RELLIS3D: dict[int, tuple[str, tuple[int, int, int]]] = {
+    0: ("void", (0, 0, 0)),
+    1: ("dirt", (108, 64, 20)),
+    3: ("grass", (0, 102, 0)),
+    4: ("tree", (0, 255, 0)),
+    5: ("pole", (0, 153, 153)),
+    6: ("water", (0, 128, 255)),
+    7: ("sky", (0, 0, 255)),
+    8: ("vehicle", (255, 255, 0)),
+    9: ("object", (255, 0, 127)),
+    10: ("asphalt", (64, 64, 64)),
+    12: ("building", (255, 0, 0)),
+    15: ("log", (102, 0, 0)),
+    17: ("person", (204, 153, 255)),
+    18: ("fence", (102, 0, 204)),
+    19: ("bush", (255, 153, 204)),
+    23: ("concrete", (170, 170, 170)),
+    27: ("barrier", (41, 121, 255)),
+    31: ("puddle", (134, 255, 239)),
+    33: ("mud", (99, 66, 34)),
+    34: ("rubble", (110, 22, 138)),
+}
+
+RELLIS_IDS: tuple[int, ...] = tuple(sorted(RELLIS3D))
+NAME_TO_ID: dict[str, int] = {name: i for i, (name, _) in RELLIS3D.items()}
+
+#: The paper's merges (Sec. "Experiments and Results").
+GROUND = ("grass", "dirt", "asphalt", "concrete", "puddle", "mud")
+BUSHES = ("bush",)
+OBSTACLES = ("vehicle", "barrier", "log", "pole", "object", "building", "person", "fence", "tree", "rubble")
+
+
+def rellis_id(name: str) -> int:
+    """The RELLIS-3D id of class ``name``; a clear error for an unknown name."""
+    try:
+        return NAME_TO_ID[name]
+    except KeyError:
+        raise RossConfigError(
+            f"unknown RELLIS-3D class name {name!r}; known: {', '.join(NAME_TO_ID)}"
+        ) from None
+
+
+def build_remap(names: Sequence[str], groups: Mapping[str, Sequence[str]]) -> np.ndarray:
+    """Lookup table ``(256,) uint8``: RELLIS id -> training id (index in ``names``), 255 elsewhere.
+
+    ``groups`` maps each training class name to the RELLIS class names it merges. A group
+    missing for a name, an unknown RELLIS name, or a RELLIS class in two groups is an error.
+    """
+    names = list(names)
+    if set(groups) != set(names):
+        raise RossConfigError(
+            f"class groups {sorted(groups)} do not match class names {names}"
+        )
+    table = np.full(256, IGNORE_INDEX, dtype=np.uint8)
+    owner: dict[str, str] = {}
+    for train_id, name in enumerate(names):
+        for member in groups[name]:
+            rid = rellis_id(member)
+            if member in owner:
+                raise RossConfigError(
+                    f"RELLIS-3D class {member!r} is in two groups: {owner[member]!r} and {name!r}"
+                )
+            owner[member] = name
+            table[rid] = train_id
+    return table
+
+
+def check_rellis_ids(labels: np.ndarray, where: str) -> None:
+    """Raise :class:`RossDataError` if ``labels`` holds an id that RELLIS-3D does not have."""
+    present = np.unique(labels)
+    unknown = sorted(set(present.tolist()) - set(RELLIS_IDS))
+    if unknown:
+        raise RossDataError(f"{where}: label ids {unknown} are not RELLIS-3D ids {list(RELLIS_IDS)}")
+
+
+def colour_table() -> np.ndarray:
+    """``(256, 3) uint8`` RGB colour per RELLIS id (black for unused ids)."""
+    table = np.zeros((256, 3), dtype=np.uint8)
+    for i, (_, rgb) in RELLIS3D.items():
+        table[i] = rgb
+    return table
