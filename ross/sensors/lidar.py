@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -39,3 +40,28 @@ def write_bin(path: str | Path, points: np.ndarray) -> None:
 def write_label(path: str | Path, labels: np.ndarray) -> None:
     """Write ``(N,)`` semantic ids as a uint32 ``.label`` file (instance bits 0)."""
     np.ascontiguousarray(labels, dtype=np.uint32).tofile(path)
+
+
+@dataclass
+class LidarScan:
+    """One LIDAR sweep in the sensor frame.
+
+    Attributes:
+        stamp_us: sweep start time (us); per-point times are ``stamp_us + time_offset_us``.
+        points: ``(N, 4)`` float32 x, y, z (m), intensity. Organised scans (Ouster) keep
+            no-return points as all-zero rows, point ``k`` on beam ``k // columns``.
+        time_offset_us: ``(N,)`` int32 per-point time offsets from ``stamp_us``.
+        labels: ``(N,)`` uint16 RELLIS-3D ids, or None when unlabelled.
+        ring: ``(N,)`` uint16 beam index, or None when unknown.
+    """
+
+    stamp_us: int
+    points: np.ndarray
+    time_offset_us: np.ndarray
+    labels: np.ndarray | None = None
+    ring: np.ndarray | None = None
+
+    def returns(self) -> np.ndarray:
+        """Boolean ``(N,)`` mask of real returns (finite and not the all-zero no-return row)."""
+        xyz = self.points[:, :3]
+        return np.all(np.isfinite(xyz), axis=1) & np.any(xyz != 0, axis=1)
