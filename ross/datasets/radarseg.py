@@ -1,0 +1,310 @@
+"""RadarSegDataset: samples of the HDF5 training dataset (DESIGN §4) for radar segmentation.
+
+A sample is ``{"image": float32 (C, H, W), "mask": int64 (H, W), "sequence": str, "index": int}``:
+``C = frames`` channels ordered ``[t, t-1, ...]``, each previous scan warped into scan ``t``'s
+grid by the planar (x, y, yaw) part of ``T_cur_prev = inv(T_world_radar[t]) @ T_world_radar[t-k]``;
+``mask`` holds training ids (``remap[label]``) and 255 where the pixel is not ``valid``, where
+the class is ignored, and where augmentation brought in area from outside the grid.
+
+First scans of a sequence (``first_frames``), where ``t - k < 0``:
+
+* ``replicate`` (default): use the earliest scan (index 0), warped by its own relative pose,
+  so scan 0 gives ``[s0, s0, s0]`` and scan 1 gives ``[s1, s0, s0]``. Every scan keeps a label
+  and the input looks like a sensor that stood still before the recording began.
+* ``zeros``: the missing channels hold the normalised value of zero power ("no return").
+* ``skip``: the first ``frames - 1`` scans of each sequence are not samples.
+
+Files are validated once at construction (:func:`~ross.datasets.h5format.validate_sequence_file`),
+their poses read, and their whole ``/label`` dataset checked for ids RELLIS-3D does not have
+(chunked bincount; cached per file path, size and mtime within a process). HDF5 handles are
+opened lazily in the process that reads (re-opened after a fork), so the dataset pickles
+into DataLoader workers. Augmentation draws from a NumPy generator seeded with
+``torch.initial_seed()`` in each process, which PyTorch sets per worker from the loader's
+generator: runs with the same seed repeat.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import cv2
+import h5py
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from ross.datasets.h5format import SequenceInfo, validate_sequence_file
+from ross.datasets.transforms import BevAugment, Normalization, is_identity, pixel_warp, planar
+from ross.errors import RossConfigError, RossDataError
+from ross.geometry import invert
+from ross.taxonomy import IGNORE_INDEX, check_rellis_ids
+
+FIRST_FRAMES = ("replicate", "zeros", "skip")
+_CHUNK_SCANS = 32
+_LABEL_CHECKED: dict[tuple[str, int, int], None] = {}
+
+
+def _file_key(path: Path) -> tuple[str, int, int]:
+    st = path.stat()
+    return (str(path.resolve()), st.st_size, st.st_mtime_ns)
+
+
+def check_label_ids(path: Path) -> None:
+    """Raise :class:`RossDataError` naming ``path`` if its ``/label`` holds a non-RELLIS-3D id.
+
+    Reads the whole dataset in chunks of scans (bincount over 256 ids); remembered per
+    (path, size, mtime) for the rest of the process.
+    """
+    path = Path(path)
+    key = _file_key(path)
+    if key in _LABEL_CHECKED:
+        return
+    counts = np.zeros(256, dtype=np.int64)
+    with h5py.File(path, "r") as f:
+        ds = f["label"]
+        for lo in range(0, ds.shape[0], _CHUNK_SCANS):
+            counts += np.bincount(ds[lo : lo + _CHUNK_SCANS].ravel(), minlength=256)
+    check_rellis_ids(np.flatnonzero(counts), f"{path}: /label")
+    _LABEL_CHECKED[key] = None
+
+
+def read_poses(info: SequenceInfo) -> np.ndarray:
+    """``(N, 4, 4)`` float64 ``T_world_radar`` of a validated file; error if any is not finite."""
+    with h5py.File(info.path, "r") as f:
+        poses = f["pose"][...]
+    bad = ~np.isfinite(poses).all(axis=(1, 2))
+    if bad.any():
+        raise RossDataError(f"{info.path}: /pose has non-finite values at scans {np.flatnonzero(bad)[:10].tolist()}")
+    return poses
+
+
+class RadarSegDataset(Dataset):
+    """Every scan of every file as a segmentation sample (see the module docstring).
+
+    Args:
+        files: HDF5 sequence files (DESIGN §4); all must share ``size_px`` and ``resolution_m``.
+        frames: scans per sample (1 = ch1, 3 = ch3).
+        remap: ``(256,) uint8`` RELLIS id -> training id, 255 ignored (``ross.taxonomy.build_remap``).
+        normalization: :class:`Normalization`, or the ``input.normalization`` config node.
+        augment: :class:`BevAugment`, or the ``augment`` config node, or None (no augmentation).
+        stats: ``{"mean": ..., "std": ...}`` for ``standardize`` when ``normalization`` lacks them
+            (computed on the training split by the data module).
+        first_frames: ``replicate``, ``zeros`` or ``skip`` (see the module docstring).
+    """
+
+    def __init__(
+        self,
+        files: Sequence[str | Path],
+        *,
+        frames: int,
+        remap: np.ndarray,
+        normalization: Normalization | Mapping[str, Any] | str,
+        augment: BevAugment | Mapping[str, Any] | None = None,
+        stats: Mapping[str, float] | None = None,
+        first_frames: str = "replicate",
+    ) -> None:
+        if int(frames) < 1 or int(frames) != frames:
+            raise RossConfigError(f"input.frames={frames!r}; expected a positive integer (1 = ch1, 3 = ch3)")
+        if first_frames not in FIRST_FRAMES:
+            raise RossConfigError(f"input.first_frames={first_frames!r}; expected one of {FIRST_FRAMES}")
+        remap = np.asarray(remap)
+        if remap.shape != (256,):
+            raise RossConfigError(f"remap has shape {remap.shape}; expected (256,) (ross.taxonomy.build_remap)")
+        if not isinstance(normalization, Normalization):
+            normalization = Normalization.from_config(normalization)
+        if normalization.needs_stats and stats is not None:
+            normalization = normalization.with_stats(stats["mean"], stats["std"])
+        if augment is not None and not isinstance(augment, BevAugment):
+            augment = BevAugment.from_config(augment)
+        if not files:
+            raise RossConfigError("RadarSegDataset needs at least one sequence file")
+
+        self.frames = int(frames)
+        self.first_frames = first_frames
+        self.remap = remap.astype(np.uint8)
+        self.normalization = normalization
+        self.augment = augment
+        self.lut = normalization.lut()
+        self.fill = float(self.lut[0])  # value of "no return" outside a scan's grid
+
+        self.infos: list[SequenceInfo] = [validate_sequence_file(p) for p in files]
+        first = self.infos[0]
+        for info in self.infos[1:]:
+            if (info.size_px, info.resolution_m) != (first.size_px, first.resolution_m):
+                raise RossDataError(
+                    f"{info.path}: grid {info.size_px} px at {info.resolution_m} m differs from "
+                    f"{first.path}: {first.size_px} px at {first.resolution_m} m"
+                )
+        self.size_px = first.size_px
+        self.resolution_m = first.resolution_m
+        for info in self.infos:
+            check_label_ids(info.path)
+        self.poses = [read_poses(info) for info in self.infos]
+
+        start = self.frames - 1 if first_frames == "skip" else 0
+        per_file = [np.arange(start, info.num_scans, dtype=np.int64) for info in self.infos]
+        self._file_idx = np.concatenate([np.full(len(s), i, dtype=np.int64) for i, s in enumerate(per_file)])
+        self._scan_idx = np.concatenate(per_file) if per_file else np.zeros(0, dtype=np.int64)
+        self._handles: dict[int, tuple[h5py.File, h5py.Dataset, h5py.Dataset, h5py.Dataset]] = {}
+        self._pid: int | None = None
+        self._rng: np.random.Generator | None = None
+
+    # -------------------------------------------------------------------------- process-local state
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_handles"], state["_pid"], state["_rng"] = {}, None, None
+        return state
+
+    def _check_process(self) -> None:
+        pid = os.getpid()
+        if self._pid != pid:  # first use, or a forked/spawned worker: handles are not shared
+            self._handles = {}
+            self._rng = None
+            self._pid = pid
+
+    def _datasets(self, file_idx: int) -> tuple[h5py.Dataset, h5py.Dataset, h5py.Dataset]:
+        self._check_process()
+        h = self._handles.get(file_idx)
+        if h is None:
+            path = self.infos[file_idx].path
+            try:
+                f = h5py.File(path, "r")
+            except OSError as e:
+                raise RossDataError(f"{path}: cannot open HDF5 file ({e})") from None
+            h = (f, f["radar"], f["label"], f["valid"])
+            self._handles[file_idx] = h
+        return h[1], h[2], h[3]
+
+    def rng(self) -> np.random.Generator:
+        """This process's augmentation generator, seeded with ``torch.initial_seed()``."""
+        self._check_process()
+        if self._rng is None:
+            self._rng = np.random.default_rng(torch.initial_seed())
+        return self._rng
+
+    def close(self) -> None:
+        """Close the HDF5 handles this process opened."""
+        for h in self._handles.values():
+            h[0].close()
+        self._handles = {}
+
+    # -------------------------------------------------------------------------- samples
+
+    def __len__(self) -> int:
+        return len(self._scan_idx)
+
+    def locate(self, i: int) -> tuple[str, int]:
+        """(sequence name, scan index in its file) of sample ``i``."""
+        fi, t = int(self._file_idx[i]), int(self._scan_idx[i])
+        return self.infos[fi].sequence, t
+
+    def source_scans(self, t: int) -> list[int | None]:
+        """Scan index feeding each channel of the sample at scan ``t`` (None = zero-filled)."""
+        out: list[int | None] = []
+        for k in range(self.frames):
+            s = t - k
+            if s < 0:
+                s = 0 if self.first_frames == "replicate" else None
+            out.append(s)
+        return out
+
+    def __getitem__(self, i: int) -> dict[str, Any]:
+        if not -len(self) <= i < len(self):
+            raise IndexError(f"sample {i} out of range for {len(self)} samples")
+        fi, t = int(self._file_idx[i]), int(self._scan_idx[i])
+        radar, label, valid = self._datasets(fi)
+        size = self.size_px
+        S = self.augment.sample(self.rng()) if self.augment is not None else np.eye(3)
+
+        sources = self.source_scans(t)
+        lo = min(s for s in sources if s is not None)
+        block = radar[lo : t + 1]  # (t + 1 - lo, H, W) uint16: one read for all channels
+        poses = self.poses[fi]
+        image = np.empty((self.frames, size, size), dtype=np.float32)
+        for k, s in enumerate(sources):
+            if s is None:
+                image[k].fill(self.fill)
+                continue
+            if s == t:
+                src_from_dst = S
+            else:
+                T_cur_prev = planar(invert(poses[t]) @ poses[s])
+                src_from_dst = invert_se2(T_cur_prev) @ S
+            M = pixel_warp(src_from_dst, size, self.resolution_m)
+            raw = block[s - lo]
+            if is_identity(M):
+                np.take(self.lut, raw, out=image[k], mode="clip")
+            else:
+                cv2.warpAffine(
+                    np.take(self.lut, raw, mode="clip"), M, (size, size), dst=image[k],
+                    flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                    borderMode=cv2.BORDER_CONSTANT, borderValue=self.fill,
+                )
+
+        mask = np.where(valid[t], self.remap[label[t]], np.uint8(IGNORE_INDEX)).astype(np.uint8, copy=False)
+        M = pixel_warp(S, size, self.resolution_m)
+        if not is_identity(M):
+            mask = cv2.warpAffine(
+                mask, M, (size, size), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_CONSTANT, borderValue=IGNORE_INDEX,
+            )
+        return {
+            "image": torch.from_numpy(image),
+            "mask": torch.from_numpy(mask.astype(np.int64)),
+            "sequence": self.infos[fi].sequence,
+            "index": t,
+        }
+
+
+def invert_se2(T: np.ndarray) -> np.ndarray:
+    """Inverse of a 3x3 SE(2) matrix."""
+    R, t = T[:2, :2], T[:2, 2]
+    out = np.eye(3)
+    out[:2, :2] = R.T
+    out[:2, 2] = -R.T @ t
+    return out
+
+
+# ----------------------------------------------------------------------------- split statistics
+
+
+def sample_scans(infos: Sequence[SequenceInfo], max_scans: int | None) -> list[tuple[int, int]]:
+    """Deterministic, evenly spaced (file index, scan index) pairs, at most ``max_scans`` of them."""
+    pairs = [(fi, t) for fi, info in enumerate(infos) for t in range(info.num_scans)]
+    if max_scans is None or len(pairs) <= max_scans:
+        return pairs
+    pick = np.linspace(0, len(pairs) - 1, int(max_scans)).round().astype(np.int64)
+    return [pairs[i] for i in np.unique(pick)]
+
+
+def power_histogram(files: Sequence[str | Path], max_scans: int | None = 256) -> np.ndarray:
+    """``(65536,) int64`` histogram of ``/radar`` power over evenly spaced scans of ``files``."""
+    infos = [validate_sequence_file(p) for p in files]
+    hist = np.zeros(65536, dtype=np.int64)
+    by_file: dict[int, list[int]] = {}
+    for fi, t in sample_scans(infos, max_scans):
+        by_file.setdefault(fi, []).append(t)
+    for fi, scans in by_file.items():
+        with h5py.File(infos[fi].path, "r") as f:
+            ds = f["radar"]
+            for t in scans:
+                hist += np.bincount(ds[t].ravel(), minlength=65536)
+    return hist
+
+
+def class_pixel_counts(files: Sequence[str | Path], remap: np.ndarray, num_classes: int) -> np.ndarray:
+    """``(num_classes,) int64`` training-id pixel counts over all valid pixels of ``files``."""
+    remap = np.asarray(remap, dtype=np.uint8)
+    counts = np.zeros(256, dtype=np.int64)
+    for p in files:
+        info = validate_sequence_file(p)
+        with h5py.File(info.path, "r") as f:
+            lab, val = f["label"], f["valid"]
+            for lo in range(0, info.num_scans, _CHUNK_SCANS):
+                ids = remap[lab[lo : lo + _CHUNK_SCANS]][val[lo : lo + _CHUNK_SCANS]]
+                counts += np.bincount(ids, minlength=256)
+    return counts[:num_classes]
