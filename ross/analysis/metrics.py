@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 
-def _as_matrix(confusion: np.ndarray | torch.Tensor | Sequence[Sequence[float]]) -> np.ndarray:
+def as_matrix(confusion: np.ndarray | torch.Tensor | Sequence[Sequence[float]]) -> np.ndarray:
     if isinstance(confusion, torch.Tensor):
         confusion = confusion.detach().cpu().numpy()
     m = np.asarray(confusion, dtype=np.float64)
@@ -37,20 +37,20 @@ def _nanmean(values: np.ndarray) -> float:
 
 def per_class_iou(confusion: np.ndarray | torch.Tensor) -> np.ndarray:
     """``(K,)`` IoU per class; NaN where ``row + col - diag`` is zero (class absent and never predicted)."""
-    m = _as_matrix(confusion)
+    m = as_matrix(confusion)
     tp = np.diag(m)
     return _safe_divide(tp, m.sum(1) + m.sum(0) - tp)
 
 
 def per_class_acc(confusion: np.ndarray | torch.Tensor) -> np.ndarray:
     """``(K,)`` accuracy (recall) per class; NaN where the class has no labelled pixel."""
-    m = _as_matrix(confusion)
+    m = as_matrix(confusion)
     return _safe_divide(np.diag(m), m.sum(1))
 
 
 def segmentation_metrics(confusion: np.ndarray | torch.Tensor) -> dict[str, Any]:
     """``{"iou": (K,), "acc": (K,), "miou", "macc", "aacc"}`` from ``confusion[true, pred]``."""
-    m = _as_matrix(confusion)
+    m = as_matrix(confusion)
     iou, acc = per_class_iou(m), per_class_acc(m)
     total = m.sum()
     return {
@@ -64,7 +64,7 @@ def segmentation_metrics(confusion: np.ndarray | torch.Tensor) -> dict[str, Any]
 
 def named_metrics(confusion: np.ndarray | torch.Tensor, class_names: Sequence[str]) -> dict[str, Any]:
     """The metric part of ``results.json``: per-class dicts by name, means, and the matrix as lists."""
-    m = _as_matrix(confusion)
+    m = as_matrix(confusion)
     if len(class_names) != m.shape[0]:
         raise ValueError(f"{len(class_names)} class names for a {m.shape[0]}x{m.shape[0]} confusion matrix")
     s = segmentation_metrics(m)

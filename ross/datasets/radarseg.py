@@ -16,7 +16,7 @@ First scans of a sequence (``first_frames``), where ``t - k < 0``:
 
 Files are validated once at construction (:func:`~ross.datasets.h5format.validate_sequence_file`),
 their poses read, and their whole ``/label`` dataset checked for ids RELLIS-3D does not have
-(chunked bincount; cached per file path, size and mtime within a process). HDF5 handles are
+(chunked 256-bin histogram; cached per file path, size and mtime within a process). HDF5 handles are
 opened lazily in the process that reads (re-opened after a fork), so the dataset pickles
 into DataLoader workers. Augmentation draws from a NumPy generator seeded with
 ``torch.initial_seed()`` in each process, which PyTorch sets per worker from the loader's
@@ -47,6 +47,17 @@ _CHUNK_SCANS = 32
 _LABEL_CHECKED: dict[tuple[str, int, int], None] = {}
 
 
+def count_uint8(values: np.ndarray) -> np.ndarray:
+    """``(256,) int64`` occurrences of each value of a uint8 array (cv2.calcHist: ~4x np.bincount)."""
+    values = np.ascontiguousarray(values, dtype=np.uint8)
+    if values.size == 0:
+        return np.zeros(256, dtype=np.int64)
+    if values.size >= 2**24:  # calcHist counts in float32: exact only below 2**24 per bin
+        return np.bincount(values.ravel(), minlength=256).astype(np.int64)
+    hist = cv2.calcHist([values.reshape(-1, values.shape[-1])], [0], None, [256], [0, 256])
+    return hist.ravel().astype(np.int64)
+
+
 def _file_key(path: Path) -> tuple[str, int, int]:
     st = path.stat()
     return (str(path.resolve()), st.st_size, st.st_mtime_ns)
@@ -55,7 +66,7 @@ def _file_key(path: Path) -> tuple[str, int, int]:
 def check_label_ids(path: Path) -> None:
     """Raise :class:`RossDataError` naming ``path`` if its ``/label`` holds a non-RELLIS-3D id.
 
-    Reads the whole dataset in chunks of scans (bincount over 256 ids); remembered per
+    Reads the whole dataset in chunks of scans (a 256-bin histogram); remembered per
     (path, size, mtime) for the rest of the process.
     """
     path = Path(path)
@@ -66,7 +77,7 @@ def check_label_ids(path: Path) -> None:
     with h5py.File(path, "r") as f:
         ds = f["label"]
         for lo in range(0, ds.shape[0], _CHUNK_SCANS):
-            counts += np.bincount(ds[lo : lo + _CHUNK_SCANS].ravel(), minlength=256)
+            counts += count_uint8(ds[lo : lo + _CHUNK_SCANS])
     check_rellis_ids(np.flatnonzero(counts), f"{path}: /label")
     _LABEL_CHECKED[key] = None
 
@@ -93,6 +104,8 @@ class RadarSegDataset(Dataset):
         stats: ``{"mean": ..., "std": ...}`` for ``standardize`` when ``normalization`` lacks them
             (computed on the training split by the data module).
         first_frames: ``replicate``, ``zeros`` or ``skip`` (see the module docstring).
+        mask_dtype: ``torch.int64`` (the contract) or ``torch.uint8`` (2.6x fewer bytes per sample
+            through DataLoader workers' shared memory; the consumer then calls ``.long()``).
     """
 
     def __init__(
@@ -105,6 +118,7 @@ class RadarSegDataset(Dataset):
         augment: BevAugment | Mapping[str, Any] | None = None,
         stats: Mapping[str, float] | None = None,
         first_frames: str = "replicate",
+        mask_dtype: torch.dtype = torch.int64,
     ) -> None:
         if int(frames) < 1 or int(frames) != frames:
             raise RossConfigError(f"input.frames={frames!r}; expected a positive integer (1 = ch1, 3 = ch3)")
@@ -121,7 +135,10 @@ class RadarSegDataset(Dataset):
             augment = BevAugment.from_config(augment)
         if not files:
             raise RossConfigError("RadarSegDataset needs at least one sequence file")
+        if mask_dtype not in (torch.int64, torch.uint8):
+            raise RossConfigError(f"mask_dtype={mask_dtype!r}; expected torch.int64 or torch.uint8")
 
+        self.mask_dtype = mask_dtype
         self.frames = int(frames)
         self.first_frames = first_frames
         self.remap = remap.astype(np.uint8)
@@ -245,7 +262,9 @@ class RadarSegDataset(Dataset):
                     borderMode=cv2.BORDER_CONSTANT, borderValue=self.fill,
                 )
 
-        mask = np.where(valid[t], self.remap[label[t]], np.uint8(IGNORE_INDEX)).astype(np.uint8, copy=False)
+        # remap through a uint8 LUT; invalid pixels -> 255 (the largest value, so a max sets them)
+        invalid = cv2.compare(valid[t].view(np.uint8), 0, cv2.CMP_EQ)
+        mask = cv2.max(cv2.LUT(label[t], self.remap), invalid)
         M = pixel_warp(S, size, self.resolution_m)
         if not is_identity(M):
             mask = cv2.warpAffine(
@@ -254,7 +273,7 @@ class RadarSegDataset(Dataset):
             )
         return {
             "image": torch.from_numpy(image),
-            "mask": torch.from_numpy(mask.astype(np.int64)),
+            "mask": torch.from_numpy(mask.astype(np.int64) if self.mask_dtype == torch.int64 else mask),
             "sequence": self.infos[fi].sequence,
             "index": t,
         }
@@ -298,6 +317,8 @@ def power_histogram(files: Sequence[str | Path], max_scans: int | None = 256) ->
 
 def class_pixel_counts(files: Sequence[str | Path], remap: np.ndarray, num_classes: int) -> np.ndarray:
     """``(num_classes,) int64`` training-id pixel counts over all valid pixels of ``files``."""
+    if num_classes > IGNORE_INDEX:
+        raise RossConfigError(f"{num_classes} classes do not fit beside the ignore index {IGNORE_INDEX}")
     remap = np.asarray(remap, dtype=np.uint8)
     counts = np.zeros(256, dtype=np.int64)
     for p in files:
@@ -305,6 +326,7 @@ def class_pixel_counts(files: Sequence[str | Path], remap: np.ndarray, num_class
         with h5py.File(info.path, "r") as f:
             lab, val = f["label"], f["valid"]
             for lo in range(0, info.num_scans, _CHUNK_SCANS):
-                ids = remap[lab[lo : lo + _CHUNK_SCANS]][val[lo : lo + _CHUNK_SCANS]]
-                counts += np.bincount(ids, minlength=256)
+                ids = remap[lab[lo : lo + _CHUNK_SCANS]]
+                ids[~val[lo : lo + _CHUNK_SCANS]] = IGNORE_INDEX
+                counts += count_uint8(ids)
     return counts[:num_classes]

@@ -160,9 +160,12 @@ def pixel_warp(src_from_dst: np.ndarray, size_px: int, resolution_m: float) -> n
     return M[:2]
 
 
+_IDENTITY_2x3 = np.eye(3)[:2]
+
+
 def is_identity(M: np.ndarray, atol: float = 1e-9) -> bool:
     """True if the 2x3 pixel warp leaves every pixel where it is."""
-    return bool(np.allclose(M, [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], atol=atol))
+    return bool(np.abs(M - _IDENTITY_2x3).max() <= atol)
 
 
 # ----------------------------------------------------------------------------- augmentation

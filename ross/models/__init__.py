@@ -1,1 +1,10 @@
-"""ross.models."""
+"""Radar segmentation networks: keyword-only builders used as ``_target_`` in ``conf/model``.
+
+Any ``nn.Module`` mapping ``(B, C, H, W)`` to logits ``(B, K, H, W)`` works with the task;
+see :mod:`ross.models.segmentation` for the builders shipped.
+"""
+
+from ross.models.adapt import adapt_first_conv
+from ross.models.segmentation import SegmentationNet, deeplabv3, fcn, load_net_checkpoint, lraspp
+
+__all__ = ["SegmentationNet", "adapt_first_conv", "deeplabv3", "fcn", "load_net_checkpoint", "lraspp"]

@@ -19,6 +19,9 @@ from ross.errors import RossDataError
 def _load(path: Path, columns: tuple[int, ...], what: str) -> np.ndarray:
     if not path.is_file():
         raise RossDataError(f"{path}: {what} trajectory file not found")
+    with open(path) as f:
+        if not any(line.strip() and not line.lstrip().startswith("#") for line in f):
+            raise RossDataError(f"{path}: {what} trajectory file holds no poses")
     try:
         rows = np.loadtxt(path, ndmin=2, dtype=np.float64, comments="#")
     except ValueError as e:
@@ -43,7 +46,11 @@ def read_stamped_poses(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     path = Path(path)
     rows = _load(path, (13,), "stamped 3x4")
     with open(path) as f:
-        t_us = np.array([int(line.split()[0]) for line in f if line.strip() and not line.startswith("#")])
+        try:
+            t_us = np.array([int(line.split()[0]) for line in f if line.strip() and not line.lstrip().startswith("#")],
+                            dtype=np.int64)
+        except ValueError as e:
+            raise RossDataError(f"{path}: stamped trajectory times must be integer microseconds ({e})") from None
     if np.any(np.diff(t_us) <= 0):
         raise RossDataError(f"{path}: timestamps are not strictly increasing")
     return t_us, _to_matrices(rows[:, 1:])

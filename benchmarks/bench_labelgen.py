@@ -1,0 +1,141 @@
+"""Label generation speed, side by side in one run.
+
+1. Radar scans/s end to end after odometry (read sweeps, deskew, voxel vote, projection, radar
+   image, truth resampling, HDF5 write) on one core for a twin sequence (odometry = truth, so
+   the odometry stage is ~0 and is subtracted anyway). Goal: >= 20 scans/s per core.
+2. The voxel vote (numba, hash + bucketed reduction, majority label per voxel) against Open3D's
+   ``voxel_down_sample`` (which only averages points, it votes nothing) on the same 10 M
+   labelled points at 0.2 m. Goal: >= 20x faster. Open3D is optional: skipped when absent.
+
+    python benchmarks/bench_labelgen.py [--preset quick|default] [--raw DIR] [--points 10000000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+
+def twin_raw(preset: str, raw: str | None, workdir: Path) -> Path:
+    if raw:
+        return Path(raw)
+    try:
+        from ross.sim import generate
+    except ImportError:
+        from ross.datasets.labelgen.synthetic import write_synthetic_sequence
+
+        out = workdir / "raw"
+        write_synthetic_sequence(out / "synthetic", radar_scans=40, points_per_sweep=100_000)
+        print("(ross.sim unavailable: using the synthetic test sequence)")
+        return out
+    out = workdir / f"twin_{preset}"
+    generate(out, preset=preset, seed=0)
+    return out
+
+
+def bench_pipeline(raw: Path, workdir: Path) -> dict:
+    from ross.datasets.labelgen.config import resolve_labels_config
+    from ross.datasets.labelgen.dataset import _source
+    from ross.datasets.labelgen.pipeline import process_sequence
+
+    cfg = resolve_labels_config({"raw_dir": str(raw), "out_dir": str(workdir / "h5"), "workers": 1,
+                                 "progress": False})
+    source = _source(cfg)
+    name = source.sequences()[0]
+    # warm the numba caches on a first run, then time a second one
+    process_sequence(source.open(name), cfg, workdir / "warm.h5")
+    t0 = time.perf_counter()
+    stats = process_sequence(source.open(name), cfg, workdir / f"{name}.h5")
+    wall = time.perf_counter() - t0
+    after_odo = wall - stats.seconds.get("odometry", 0.0)
+    return {"sequence": name, "scans": stats.scans, "sweeps": stats.sweeps, "voxels": stats.voxels,
+            "wall_s": wall, "after_odometry_s": after_odo, "scans_per_s": stats.scans / after_odo,
+            "stages": stats.seconds, "grid": (cfg.get("grid") or {})}
+
+
+def labelled_cloud(raw: Path, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """``n_points`` world-frame labelled points: the sequence's deskewed sweeps, repeated along x."""
+    from ross.datasets.labelgen.timing import Trajectory, deskew_to_world
+    from ross.datasets.sources import make_source
+
+    src = make_source("twin", raw)
+    rec = src.open(src.sequences()[0])
+    traj = Trajectory(*rec.truth_poses("lidar"))
+    xs, ls = [], []
+    for scan in rec.lidar_scans():
+        if not traj.covers(scan.stamp_us + int(scan.time_offset_us.min()), scan.stamp_us + int(scan.time_offset_us.max())):
+            continue
+        keep = scan.returns() & (scan.labels != 0)
+        xs.append(deskew_to_world(scan, traj, keep))
+        ls.append(scan.labels[keep])
+    xyz, lab = np.concatenate(xs), np.concatenate(ls)
+    span = np.ptp(xyz[:, 0]) + 20.0
+    reps = int(np.ceil(n_points / len(xyz)))
+    xyz = np.concatenate([xyz + [k * span, 0.0, 0.0] for k in range(reps)])[:n_points]
+    lab = np.tile(lab, reps)[:n_points]
+    return xyz, lab
+
+
+def bench_vote(xyz: np.ndarray, lab: np.ndarray, repeats: int = 3) -> dict:
+    from ross.datasets.labelgen.voxels import voxel_vote
+
+    voxel_vote(xyz[:1000], lab[:1000])  # compile / load the numba cache
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        vmap = voxel_vote(xyz, lab, 0.2)
+        times.append(time.perf_counter() - t0)
+    out = {"points": len(xyz), "voxels": len(vmap), "ross_vote_s": min(times)}
+    try:
+        import open3d as o3d
+    except Exception as e:  # ImportError, or a missing system library (libusb)
+        out["open3d"] = f"skipped ({type(e).__name__}: {e})"
+        return out
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(xyz))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        down = pcd.voxel_down_sample(0.2)
+        times.append(time.perf_counter() - t0)
+    out.update({"open3d_voxel_down_sample_s": min(times), "open3d_voxels": len(down.points),
+                "speedup": min(times) / out["ross_vote_s"], "open3d_version": o3d.__version__})
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--preset", default="quick")
+    ap.add_argument("--raw", default=None, help="an existing twin raw folder (skips generation)")
+    ap.add_argument("--points", type=int, default=10_000_000)
+    args = ap.parse_args()
+    print(f"host: {platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs, "
+          f"python {platform.python_version()}, numpy {np.__version__}")
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        raw = twin_raw(args.preset, args.raw, work)
+        p = bench_pipeline(raw, work)
+        print(f"[pipeline] {p['sequence']}: {p['scans']} radar scans, {p['sweeps']} sweeps, {p['voxels']} voxels; "
+              f"{p['after_odometry_s']:.2f} s after odometry -> {p['scans_per_s']:.1f} radar scans/s on 1 core "
+              f"(goal >= 20)")
+        print("           stages (s): " + ", ".join(f"{k} {v:.3f}" for k, v in p["stages"].items()))
+        xyz, lab = labelled_cloud(raw, args.points)
+        v = bench_vote(xyz, lab)
+        print(f"[vote] {v['points']:,} points -> {v['voxels']:,} voxels at 0.2 m: ross voxel_vote {v['ross_vote_s']:.3f} s")
+        if "speedup" in v:
+            print(f"[vote] open3d {v['open3d_version']} voxel_down_sample {v['open3d_voxel_down_sample_s']:.3f} s "
+                  f"({v['open3d_voxels']:,} voxels) -> ross is {v['speedup']:.1f}x faster (goal >= 20x)")
+        else:
+            print(f"[vote] open3d {v['open3d']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,7 @@
+# @package _global_
+# Ch1Cls2-1 of the ROSS paper's Table 1: python train.py experiment=ch1cls2_1
+defaults:
+  - override /input: ch1
+  - override /classes: cls2_1
+
+name: ch1cls2_1

@@ -1,0 +1,3 @@
+# @package lidar_labels
+# Per-point RELLIS-3D ids stored with the sweeps (.label files, a bag's `label` field).
+kind: file

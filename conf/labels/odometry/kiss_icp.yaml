@@ -1,0 +1,8 @@
+# @package odometry
+# KISS-ICP (kiss-icp package) on the sweeps, deskewing with the real per-point times.
+kind: kiss_icp
+max_range_m: 100.0
+min_range_m: 1.0
+deskew: true
+voxel_size_m: null   # null = max_range / 100 (KISS-ICP's default)
+threads: 1

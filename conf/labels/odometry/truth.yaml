@@ -1,0 +1,3 @@
+# @package odometry
+# The twin's true lidar trajectory (truth/poses_lidar.txt).
+kind: truth

@@ -1,0 +1,288 @@
+"""RadarSegDataModule: HDF5 sequence files (one per sequence) -> train/val/test DataLoaders.
+
+Splits are by sequence name: ``<root>/<name>.h5``. ``splits`` maps ``train``/``val``/``test``
+to lists of names; a null entry (or ``splits: null``) is read from ``<root>/splits.yaml``.
+``prepare_data()`` runs label generation when ``generate`` is set, then checks every file
+exists. ``setup()`` builds the datasets, and, for ``input.normalization.kind: standardize``
+without given statistics, computes mean/std on (a bounded, evenly spaced sample of) the
+training split and passes them to every split.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+import yaml
+from torch.utils.data import DataLoader
+
+from ross.datasets.radarseg import RadarSegDataset, class_pixel_counts, power_histogram
+from ross.datasets.transforms import BevAugment, Normalization, histogram_stats
+from ross.errors import RossConfigError, RossDataError
+from ross.taxonomy import build_remap
+
+SPLITS = ("train", "val", "test")
+HOW_TO_MAKE = (
+    "make them with `ross sim OUT` (digital twin) and `ross labels ...` (label generation), "
+    "or set data.generate so that prepare_data() builds them"
+)
+
+
+def _plain(node: Any) -> Any:
+    """An OmegaConf node (or anything) as plain Python containers."""
+    try:
+        from omegaconf import DictConfig, ListConfig, OmegaConf
+
+        if isinstance(node, (DictConfig, ListConfig)):
+            return OmegaConf.to_container(node, resolve=True)
+    except ImportError:  # pragma: no cover - omegaconf ships with hydra
+        pass
+    return node
+
+
+def _ensure_dataset_function():
+    """``ross.datasets.labelgen.ensure_dataset`` (the contract's name), imported on first use.
+
+    Falls back to the module that defines it, ``ross.datasets.labelgen.dataset``, while the
+    package does not re-export it.
+    """
+    import importlib
+
+    package = importlib.import_module("ross.datasets.labelgen")
+    if hasattr(package, "ensure_dataset"):
+        return package.ensure_dataset
+    return importlib.import_module("ross.datasets.labelgen.dataset").ensure_dataset
+
+
+class RadarSegDataModule(L.LightningDataModule):
+    """Lightning data module over ``<root>/<sequence>.h5`` files (DESIGN §4).
+
+    Args:
+        root: folder holding ``<name>.h5`` per sequence and, optionally, ``splits.yaml``.
+        splits: ``{"train": [...], "val": [...], "test": [...]}``; null entries, or null
+            altogether, come from ``<root>/splits.yaml``. No test split -> test uses val.
+        input: the ``input`` config node: ``frames``, ``normalization``, ``first_frames``.
+        classes: the ``classes`` config node: ``names`` and ``groups`` (RELLIS names).
+        batch_size, num_workers, pin_memory: DataLoader settings.
+        augment: ``{enabled, rotate_deg, flip_lr, flip_fb}`` for the training split, or null.
+        generate: null, or the label-generation config given to
+            ``ross.datasets.labelgen.ensure_dataset`` in :meth:`prepare_data`.
+        seed: seeds the training loader's shuffling and its workers' augmentation.
+        stats_scans: at most this many evenly spaced training scans for standardisation stats.
+    """
+
+    def __init__(
+        self,
+        *,
+        root: str | Path,
+        splits: Mapping[str, Sequence[str] | None] | None = None,
+        input: Mapping[str, Any],
+        classes: Mapping[str, Any],
+        batch_size: int = 4,
+        num_workers: int = 0,
+        pin_memory: bool = False,
+        augment: Mapping[str, Any] | None = None,
+        generate: Mapping[str, Any] | None = None,
+        seed: int = 0,
+        stats_scans: int = 256,
+    ) -> None:
+        super().__init__()
+        if root is None or str(root) in ("", "???"):
+            raise RossConfigError("data.root is not set: give the folder of <sequence>.h5 files (data.root=DIR)")
+        self.root = Path(root).expanduser()
+        self._splits_cfg = _plain(splits)
+        if self._splits_cfg is not None and not isinstance(self._splits_cfg, Mapping):
+            raise RossConfigError(f"data.splits must be a mapping train/val/test -> names, got {self._splits_cfg!r}")
+        unknown = set(self._splits_cfg or {}) - set(SPLITS)
+        if unknown:
+            raise RossConfigError(f"data.splits has unknown splits {sorted(unknown)}; expected {SPLITS}")
+        input = _plain(input)
+        classes = _plain(classes)
+        self.frames = int(input.get("frames", 1))
+        self.first_frames = str(input.get("first_frames", "replicate"))
+        norm_cfg = input.get("normalization")
+        self.normalization = Normalization.from_config(norm_cfg)
+        if isinstance(norm_cfg, Mapping) and norm_cfg.get("stats_frames") is not None:
+            stats_scans = norm_cfg["stats_frames"]
+        self.stats_scans = int(stats_scans)
+        if "names" not in classes or "groups" not in classes:
+            raise RossConfigError("the classes config needs `names` and `groups`")
+        self.class_names: list[str] = list(classes["names"])
+        self.remap = build_remap(self.class_names, classes["groups"])
+        self.augment = BevAugment.from_config(_plain(augment))
+        self.generate = _plain(generate)
+        if int(batch_size) < 1:
+            raise RossConfigError(f"data.batch_size={batch_size!r}; expected a positive integer")
+        self.batch_size = int(batch_size)
+        self.num_workers = int(num_workers)
+        self.pin_memory = bool(pin_memory)
+        self.seed = int(seed)
+        self.datasets: dict[str, RadarSegDataset] = {}
+        self.normalization_stats: dict[str, float] | None = (
+            None if self.normalization.needs_stats or self.normalization.kind != "standardize"
+            else {"mean": self.normalization.mean, "std": self.normalization.std}
+        )
+
+    # -------------------------------------------------------------------------- splits and files
+
+    @property
+    def num_classes(self) -> int:
+        """Number of training classes (``len(classes.names)``)."""
+        return len(self.class_names)
+
+    @property
+    def in_channels(self) -> int:
+        """Channels per sample (``input.frames``)."""
+        return self.frames
+
+    def splits(self) -> dict[str, list[str]]:
+        """Sequence names per split: the config's entries, null ones from ``<root>/splits.yaml``."""
+        given = dict(self._splits_cfg or {})
+        out: dict[str, list[str]] = {k: list(v) for k, v in given.items() if v is not None}
+        missing = [k for k in SPLITS if k not in out]
+        path = self.root / "splits.yaml"
+        if missing and path.is_file():
+            try:
+                from_file = yaml.safe_load(path.read_text()) or {}
+            except yaml.YAMLError as e:
+                raise RossDataError(f"{path}: not valid YAML ({e})") from None
+            if not isinstance(from_file, Mapping):
+                raise RossDataError(f"{path}: expected a mapping train/val/test -> sequence names")
+            for k in missing:
+                names = from_file.get(k)
+                if names is not None:
+                    if isinstance(names, str) or not isinstance(names, Sequence):
+                        raise RossDataError(f"{path}: `{k}` must be a list of sequence names, got {names!r}")
+                    out[k] = [str(n) for n in names]
+        for k, names in out.items():
+            if isinstance(names, str):
+                raise RossConfigError(f"data.splits.{k}={names!r}; expected a list of sequence names")
+        return out
+
+    def split_files(self, split: str) -> list[Path]:
+        """``<root>/<name>.h5`` of every sequence in ``split`` (test falls back to val)."""
+        splits = self.splits()
+        if split == "test" and not splits.get("test"):
+            split = "val"
+        if split not in SPLITS:
+            raise RossConfigError(f"unknown split {split!r}; expected one of {SPLITS}")
+        names = splits.get(split)
+        if not names:
+            where = f"{self.root / 'splits.yaml'}" if (self.root / "splits.yaml").is_file() else "no splits.yaml"
+            raise RossConfigError(
+                f"split {split!r} has no sequences: set data.splits.{split}=[name,...] or list them in "
+                f"{self.root}/splits.yaml ({where})"
+            )
+        return [self.root / f"{name}.h5" for name in names]
+
+    def _check_files(self) -> None:
+        if not self.root.is_dir():
+            raise RossDataError(f"{self.root}: data root not found (folder of <sequence>.h5 files); {HOW_TO_MAKE}")
+        splits = self.splits()
+        if not splits:
+            raise RossDataError(
+                f"{self.root}: no splits: neither data.splits nor {self.root / 'splits.yaml'} names sequences"
+            )
+        for split, names in splits.items():
+            for name in names:
+                path = self.root / f"{name}.h5"
+                if not path.is_file():
+                    raise RossDataError(f"{path}: sequence file of split {split!r} not found; {HOW_TO_MAKE}")
+
+    # -------------------------------------------------------------------------- Lightning hooks
+
+    def prepare_data(self) -> None:
+        """Run label generation when ``generate`` is set, then check every split's files exist."""
+        if self.generate is not None:
+            try:
+                ensure_dataset = _ensure_dataset_function()
+            except (ImportError, AttributeError) as e:
+                raise RossConfigError(
+                    f"label generation is unavailable (ross.datasets.labelgen.ensure_dataset: {e}); "
+                    f"set data.generate=null and point data.root at existing files; {HOW_TO_MAKE}"
+                ) from None
+            out = ensure_dataset(self.generate)
+            if out is not None and Path(out).resolve() != self.root.resolve():
+                raise RossConfigError(
+                    f"label generation wrote {out}, but data.root is {self.root}: make data.generate's "
+                    "output folder and data.root the same"
+                )
+        self._check_files()
+
+    def setup(self, stage: str | None = None) -> None:
+        """Build the datasets of ``stage`` (fit: train + val; validate: val; test/predict: test; None: all)."""
+        wanted = {"fit": ("train", "val"), "validate": ("val",), "test": ("test",), "predict": ("test",)}.get(
+            stage or "", SPLITS
+        )
+        for split in wanted:
+            if split not in self.datasets:
+                self.datasets[split] = self.build_dataset(split)
+
+    def standardization_stats(self) -> dict[str, float]:
+        """Mean/std of the normalisation base over evenly spaced training scans (deterministic)."""
+        if self.normalization_stats is None:
+            hist = power_histogram(self.split_files("train"), max_scans=self.stats_scans)
+            mean, std = histogram_stats(hist, self.normalization.base)
+            if not std > 0:
+                raise RossDataError(f"{self.root}: training radar power is constant; cannot standardise")
+            self.normalization_stats = {"mean": mean, "std": std}
+        return self.normalization_stats
+
+    def build_dataset(self, split: str) -> RadarSegDataset:
+        """A :class:`RadarSegDataset` for ``split`` (augmented only for ``train``)."""
+        self._check_files()
+        stats = self.standardization_stats() if self.normalization.kind == "standardize" else None
+        return RadarSegDataset(
+            self.split_files(split),
+            frames=self.frames,
+            remap=self.remap,
+            normalization=self.normalization,
+            augment=self.augment if split == "train" else None,
+            stats=stats,
+            first_frames=self.first_frames,
+        )
+
+    def class_frequencies(self, split: str = "train") -> np.ndarray:
+        """``(num_classes,) float64`` share of valid, non-ignored pixels per training class in ``split``."""
+        counts = class_pixel_counts(self.split_files(split), self.remap, self.num_classes)
+        total = counts.sum()
+        if total == 0:
+            raise RossDataError(f"split {split!r} under {self.root} has no labelled pixels of classes {self.class_names}")
+        return counts / total
+
+    # -------------------------------------------------------------------------- loaders
+
+    def dataloader(self, split: str, *, shuffle: bool | None = None) -> DataLoader:
+        """DataLoader of ``split`` (train shuffles and drops an incomplete last batch)."""
+        if split not in self.datasets:
+            self.datasets[split] = self.build_dataset(split)
+        ds = self.datasets[split]
+        train = split == "train"
+        shuffle = train if shuffle is None else shuffle
+        generator = torch.Generator().manual_seed(self.seed + SPLITS.index(split))
+        return DataLoader(
+            ds,
+            batch_size=self.batch_size,
+            shuffle=shuffle,
+            num_workers=self.num_workers,
+            pin_memory=self.pin_memory,
+            persistent_workers=self.num_workers > 0,
+            drop_last=train and len(ds) >= self.batch_size,  # BatchNorm in training needs batches > 1
+            generator=generator,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self.dataloader("train")
+
+    def val_dataloader(self) -> DataLoader:
+        return self.dataloader("val")
+
+    def test_dataloader(self) -> DataLoader:
+        return self.dataloader("test")
+
+    def predict_dataloader(self) -> DataLoader:
+        return self.dataloader("test")

@@ -1,0 +1,252 @@
+"""The HDF5 training folder: one fresh ``<sequence>.h5`` per sequence plus ``splits.yaml``.
+
+:func:`generate_labels` builds what is missing or stale (the config hash in each file's
+``attrs["config"]``), skips fresh files, runs sequences in parallel processes with rich
+progress bars, and holds a lock on the output folder so two runs never build the same files.
+:func:`ensure_dataset` is the data module's ``prepare_data`` hook: it first makes the twin's
+raw recording when the source is the twin and the raw folder is missing or incomplete.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import time
+from collections.abc import Mapping
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Iterator
+
+import yaml
+
+from ross.datasets.h5format import validate_sequence_file
+from ross.datasets.labelgen.config import resolve_labels_config
+from ross.datasets.labelgen.pipeline import SequenceStats, config_hash, process_sequence
+from ross.datasets.sources import make_source
+from ross.datasets.sources.base import Source
+from ross.errors import RossConfigError, RossDataError, RossError
+from ross.sensors.sequence_folder import write_yaml
+
+LOCK_NAME = ".labels.lock"
+
+
+def _source(cfg: Mapping[str, Any]) -> Source:
+    src = dict(cfg.get("source") or {})
+    kind = str(src.pop("kind", "twin"))
+    src.pop("extrinsics", None)
+    if not cfg.get("raw_dir"):
+        raise RossConfigError("raw_dir is not set: ross labels raw_dir=DIR out_dir=DIR")
+    return make_source(kind, cfg["raw_dir"], **src)
+
+
+def is_fresh(path: Path, expected_hash: str) -> bool:
+    """True when ``path`` is a valid sequence file generated with ``expected_hash``."""
+    if not path.is_file():
+        return False
+    try:
+        info = validate_sequence_file(path)
+    except RossDataError:
+        return False
+    return info.config.get("hash") == expected_hash and info.num_scans > 0
+
+
+@contextmanager
+def folder_lock(folder: Path) -> Iterator[None]:
+    """An exclusive advisory lock on ``folder`` (a second run waits, then finds fresh files)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / LOCK_NAME, "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _run_one(cfg: dict[str, Any], name: str, out_path: str, queue: Any = None) -> dict[str, Any]:
+    """Worker: one sequence (in a child process, or inline)."""
+    source = _source(cfg)
+    rec = source.open(name)
+
+    def progress(stage: str, n: int, total: int | None) -> None:
+        if queue is not None:
+            queue.put((name, stage, n, total))
+
+    t0 = time.perf_counter()
+    stats = process_sequence(rec, cfg, Path(out_path), progress)
+    out = asdict(stats)
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
+    """Build the HDF5 folder ``cfg.out_dir`` from ``cfg.raw_dir``; returns it and the run summary.
+
+    Fresh files are skipped, stale or missing ones (re)built; ``splits.yaml`` is written last.
+    """
+    cfg = dict(cfg)
+    if not cfg.get("out_dir"):
+        raise RossConfigError("out_dir is not set: ross labels raw_dir=DIR out_dir=DIR")
+    out_dir = Path(cfg["out_dir"])
+    source = _source(cfg)
+    names = source.sequences()
+    if cfg.get("sequences"):
+        wanted = [str(s) for s in cfg["sequences"]]
+        unknown = sorted(set(wanted) - set(names))
+        if unknown:
+            raise RossConfigError(f"sequences={unknown} are not in {source.raw_dir} (have {', '.join(names)})")
+        names = wanted
+    summary: dict[str, Any] = {"sequences": {}, "skipped_fresh": [], "built": []}
+    with folder_lock(out_dir):
+        # holding the lock, any temporary file is a leftover of a killed run
+        for tmp in out_dir.glob(".*.h5.*.tmp"):
+            tmp.unlink(missing_ok=True)
+        todo = []
+        for name in names:
+            rec = source.open(name)
+            h = config_hash(cfg, rec.fingerprint())
+            path = out_dir / f"{name}.h5"
+            if is_fresh(path, h) and not cfg.get("overwrite", False):
+                summary["skipped_fresh"].append(name)
+            else:
+                todo.append((name, path))
+        if todo:
+            summary["sequences"] = _run_all(cfg, todo)
+            summary["built"] = [n for n, _ in todo]
+        _write_splits(out_dir, source, names, cfg)
+        report_cfg = cfg.get("report") or {}
+        if report_cfg.get("enabled", True) and todo:
+            from ross.datasets.labelgen.fidelity import write_report
+
+            write_report(out_dir, names, summary, cfg)
+    return out_dir, summary
+
+
+def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any]:
+    workers = max(1, min(int(cfg.get("workers") or os.cpu_count() or 1), len(todo)))
+    show = bool(cfg.get("progress", True))
+    results: dict[str, Any] = {}
+    if workers == 1:
+        with _Progress(show) as bar:
+            for name, path in todo:
+                results[name] = _run_one(cfg, name, str(path), bar.queue)
+                bar.drain()
+        return results
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    with ctx.Manager() as manager, _Progress(show, manager.Queue()) as bar:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            futures = {name: pool.submit(_run_one, cfg, name, str(path), bar.queue) for name, path in todo}
+            pending = dict(futures)
+            errors: list[str] = []
+            while pending:
+                bar.drain(timeout=0.2)
+                for name in [n for n, f in pending.items() if f.done()]:
+                    fut = pending.pop(name)
+                    try:
+                        results[name] = fut.result()
+                    except RossError as e:
+                        errors.append(str(e))
+            bar.drain()
+            if errors:
+                raise RossDataError("; ".join(errors))
+    return results
+
+
+class _Progress:
+    """Rich progress bars fed by ``(sequence, stage, advance, total)`` messages on a queue."""
+
+    def __init__(self, show: bool, queue: Any = None) -> None:
+        import queue as queue_mod
+
+        self.show = show
+        self.queue = queue if queue is not None else queue_mod.SimpleQueue()
+        self.tasks: dict[tuple[str, str], Any] = {}
+        self.progress = None
+
+    def __enter__(self) -> "_Progress":
+        if self.show:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                     TimeElapsedColumn(), transient=False)
+            self.progress.start()
+        return self
+
+    def drain(self, timeout: float = 0.0) -> None:
+        import queue as queue_mod
+
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                item = self.queue.get(timeout=max(0.0, deadline - time.monotonic())) if timeout else self.queue.get_nowait()
+            except (queue_mod.Empty, EOFError):
+                return
+            if self.progress is None:
+                continue
+            name, stage, n, total = item
+            key = (name, stage)
+            if key not in self.tasks:
+                self.tasks[key] = self.progress.add_task(f"{name} {stage}", total=total)
+            self.progress.advance(self.tasks[key], n)
+
+    def __exit__(self, *exc: Any) -> None:
+        self.drain()
+        if self.progress is not None:
+            self.progress.stop()
+
+
+def _write_splits(out_dir: Path, source: Source, names: list[str], cfg: Mapping[str, Any]) -> None:
+    splits = cfg.get("splits") or source.splits()
+    if not splits:
+        splits = {"train": list(names), "val": []}
+    splits = {k: [s for s in v if s in names] for k, v in dict(splits).items()}
+    write_yaml(out_dir / "splits.yaml", splits)
+
+
+def raw_is_complete(raw_dir: Path) -> bool:
+    """True when a twin raw folder holds ``splits.yaml`` and every sequence it names is complete."""
+    splits = raw_dir / "splits.yaml"
+    if not splits.is_file():
+        return False
+    with open(splits) as f:
+        data = yaml.safe_load(f) or {}
+    names = [s for v in data.values() for s in (v or [])]
+    return bool(names) and all((raw_dir / s / "meta.yaml").is_file() for s in names)
+
+
+def ensure_dataset(cfg: Mapping[str, Any]) -> Path:
+    """Make sure ``out_dir`` holds a fresh ``<sequence>.h5`` per sequence and ``splits.yaml``.
+
+    ``cfg`` is the data config's ``generate`` node (keys of ``conf/labels.yaml``; groups by name
+    or mapping; ``sim: {preset, seed, overrides}`` for the twin). When the source is the twin
+    and ``raw_dir`` is missing or incomplete, ``ross.sim.generate`` makes it first. Returns
+    ``out_dir``.
+    """
+    out_dir, _ = ensure_dataset_resolved(resolve_labels_config(dict(cfg)))
+    return out_dir
+
+
+def ensure_dataset_resolved(full: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
+    """:func:`ensure_dataset` of a complete (resolved) labels config; also returns the run summary."""
+    raw_dir = Path(full["raw_dir"]) if full.get("raw_dir") else None
+    if raw_dir is None:
+        raise RossConfigError("raw_dir is not set (ross labels raw_dir=DIR, or data.generate.raw_dir)")
+    sim = full.get("sim") or {}
+    twin = str((full.get("source") or {}).get("kind")) == "twin"
+    if twin and sim.get("preset") is not None and not raw_is_complete(raw_dir):
+        from ross.sim import generate
+
+        generate(raw_dir, preset=str(sim["preset"]), seed=int(sim.get("seed", 0)),
+                 overrides=tuple(sim.get("overrides") or ()))
+    return generate_labels(full)
+
+
+def summary_json(summary: Mapping[str, Any]) -> str:
+    return json.dumps(summary, indent=2, default=str)
+
+
+__all__ = ["ensure_dataset", "generate_labels", "is_fresh", "raw_is_complete", "SequenceStats"]

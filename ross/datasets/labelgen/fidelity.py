@@ -1,0 +1,168 @@
+"""Fidelity of generated labels against the twin's ``/truth``: ``labels_report.json`` + overlay PNG.
+
+Measured on *valid* pixels whose true label is not void (in the cls3 merge: ground, bushes,
+obstacles; a RELLIS class outside the merge — void, water, sky — is excluded when it is the
+truth and counts as a disagreement when it is the generated label):
+
+* ``agreement``: fraction of those pixels where the generated class equals the true class.
+* per class: IoU and recall (``acc``) from the confusion matrix, and ``coverage`` = valid pixels
+  / pixels with a non-void true label (how much of the truth the lidar labels reach).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import cv2
+import h5py
+import numpy as np
+
+from ross.taxonomy import BUSHES, GROUND, IGNORE_INDEX, OBSTACLES, build_remap, colour_table
+
+CLS3_NAMES = ["ground", "bushes", "obstacles"]
+CLS3_GROUPS = {"ground": list(GROUND), "bushes": list(BUSHES), "obstacles": list(OBSTACLES)}
+
+
+def confusion(label: np.ndarray, truth: np.ndarray, valid: np.ndarray, remap: np.ndarray, k: int) -> tuple[np.ndarray, int, int]:
+    """``(M[true, gen] (k, k+1), covered, truth_pixels)``; column ``k`` = generated outside the merge."""
+    t = remap[truth]
+    g = remap[label]
+    has_truth = t != IGNORE_INDEX
+    sel = valid & has_truth
+    g_sel = np.where(g[sel] == IGNORE_INDEX, k, g[sel]).astype(np.int64)
+    M = np.bincount(t[sel].astype(np.int64) * (k + 1) + g_sel, minlength=k * (k + 1)).reshape(k, k + 1)
+    return M, int(sel.sum()), int(has_truth.sum())
+
+
+def scores(M: np.ndarray, names: Sequence[str], covered: int, truth_pixels: int) -> dict[str, Any]:
+    """Agreement, per-class IoU/acc/coverage from a confusion matrix ``M[true, gen]``."""
+    k = len(names)
+    diag = np.diag(M[:, :k]).astype(np.float64)
+    rows = M.sum(axis=1).astype(np.float64)
+    cols = M[:, :k].sum(axis=0).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        iou = diag / (rows + cols - diag)
+        acc = diag / rows
+    total = M.sum()
+    return {
+        "agreement": float(diag.sum() / total) if total else float("nan"),
+        "pixels": int(total),
+        "coverage": covered / truth_pixels if truth_pixels else float("nan"),
+        "iou": {n: _f(v) for n, v in zip(names, iou)},
+        "acc": {n: _f(v) for n, v in zip(names, acc)},
+        "miou": _f(np.nanmean(iou)) if np.any(np.isfinite(iou)) else None,
+        "confusion_matrix": M.tolist(),
+    }
+
+
+def _f(v: float) -> float | None:
+    return None if not np.isfinite(v) else float(v)
+
+
+def sequence_fidelity(path: Path, remap: np.ndarray, k: int, rellis: bool = True) -> dict[str, Any] | None:
+    """Scores of one sequence file (None without ``/truth``)."""
+    with h5py.File(path, "r") as f:
+        if "truth" not in f:
+            return None
+        M = np.zeros((k, k + 1), dtype=np.int64)
+        covered = truth_px = 0
+        exact = exact_n = 0
+        for i in range(f["label"].shape[0]):
+            label, truth, valid = f["label"][i], f["truth"][i], f["valid"][i]
+            m, c, t = confusion(label, truth, valid, remap, k)
+            M += m
+            covered += c
+            truth_px += t
+            sel = valid & (truth != 0)
+            exact += int((label[sel] == truth[sel]).sum())
+            exact_n += int(sel.sum())
+    out = scores(M, CLS3_NAMES, covered, truth_px)
+    out["covered"], out["truth_pixels"] = covered, truth_px
+    out["rellis_agreement"] = exact / exact_n if exact_n else None
+    return out
+
+
+def write_report(out_dir: Path, names: Sequence[str], summary: Mapping[str, Any], cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """Write ``labels_report.json`` (and ``labels_overlay.png`` for the first sequence with truth)."""
+    remap = build_remap(CLS3_NAMES, CLS3_GROUPS)
+    k = len(CLS3_NAMES)
+    per_seq: dict[str, Any] = {}
+    cov_num = cov_den = 0
+    M = np.zeros((k, k + 1), dtype=np.int64)
+    for name in names:
+        path = out_dir / f"{name}.h5"
+        s = sequence_fidelity(path, remap, k) if path.is_file() else None
+        run = (summary.get("sequences") or {}).get(name, {})
+        entry: dict[str, Any] = {"file": path.name}
+        if run:
+            entry.update({key: run.get(key) for key in ("scans", "skipped_scans", "sweeps", "voxels", "seconds",
+                                                         "odometry", "wall_s")})
+        if s is not None:
+            entry["fidelity_cls3"] = s
+            cov_num += s["covered"]
+            cov_den += s["truth_pixels"]
+            M += np.asarray(s["confusion_matrix"])
+        per_seq[name] = entry
+    overall = scores(M, CLS3_NAMES, cov_num, cov_den) if M.sum() else None
+    report = {
+        "classes": CLS3_NAMES,
+        "overall_cls3": overall,
+        "sequences": per_seq,
+        "config": {key: cfg.get(key) for key in ("source", "odometry", "lidar_labels", "projection", "accumulate",
+                                                  "radar", "grid")},
+    }
+    tmp = out_dir / ".labels_report.json.tmp"
+    with open(tmp, "w") as f:
+        json.dump(report, f, indent=2, default=str)
+    os.replace(tmp, out_dir / "labels_report.json")
+    first = next((n for n in names if per_seq[n].get("fidelity_cls3")), None) or (names[0] if names else None)
+    if first is not None and (out_dir / f"{first}.h5").is_file():
+        write_overlay(out_dir / f"{first}.h5", out_dir / "labels_overlay.png",
+                      scans=int((cfg.get("report") or {}).get("overlay_scans", 3)))
+    return report
+
+
+def write_overlay(h5_path: Path, png_path: Path, scans: int = 3) -> None:
+    """PNG rows of [radar | generated labels over radar | truth | disagreement] for a few scans.
+
+    Disagreement (cls3, valid pixels): white = agree, red = disagree, dark = not valid / void truth.
+    """
+    colours = colour_table()[:, ::-1]  # BGR
+    remap = build_remap(CLS3_NAMES, CLS3_GROUPS)
+    rows = []
+    with h5py.File(h5_path, "r") as f:
+        n = f["radar"].shape[0]
+        for i in np.linspace(0, n - 1, min(scans, n)).round().astype(int):
+            radar = f["radar"][i].astype(np.float64)
+            hi = np.percentile(radar[radar > 0], 99.5) if np.any(radar > 0) else 1.0
+            grey = np.clip(radar / max(hi, 1.0) * 255, 0, 255).astype(np.uint8)
+            grey3 = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
+            label, valid = f["label"][i], f["valid"][i]
+            gen = grey3.copy()
+            gen[valid] = (0.35 * grey3[valid] + 0.65 * colours[label[valid]]).astype(np.uint8)
+            panels = [grey3, gen]
+            if "truth" in f:
+                truth = f["truth"][i]
+                panels.append(colours[truth])
+                diff = np.full(label.shape + (3,), 40, np.uint8)
+                sel = valid & (remap[truth] != IGNORE_INDEX)
+                agree = sel & (remap[label] == remap[truth])
+                diff[agree] = 255
+                diff[sel & ~agree] = (0, 0, 255)
+                panels.append(diff)
+            sep = np.full((label.shape[0], 4, 3), 128, np.uint8)
+            row = panels[0]
+            for p in panels[1:]:
+                row = np.concatenate([row, sep, p], axis=1)
+            rows.append(row)
+    img = np.concatenate([np.concatenate([r, np.full((4, r.shape[1], 3), 128, np.uint8)], axis=0) for r in rows], axis=0)
+    scale = max(1, 256 // rows[0].shape[0])
+    if scale > 1:
+        img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    tmp = png_path.with_name("." + png_path.name + ".tmp.png")
+    cv2.imwrite(str(tmp), img)
+    os.replace(tmp, png_path)

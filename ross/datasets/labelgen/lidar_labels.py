@@ -1,0 +1,87 @@
+"""Per-point LIDAR labels (RELLIS-3D ids): from the recording's label files, or from a model.
+
+The model interface is one callable: ``labeller(points (N, 4) float32 x,y,z,intensity in the
+lidar frame) -> (N,) RELLIS-3D ids``. ``lidar_labels.kind=model`` builds it with
+``hydra.utils.instantiate(lidar_labels.model)`` (a ``_target_`` returning such a callable, e.g.
+the Cylinder3D inference wrapper), so a segmentation network plugs in without touching this code.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any, Protocol
+
+import numpy as np
+
+from ross.errors import RossConfigError, RossDataError
+from ross.sensors.lidar import LidarScan
+from ross.taxonomy import check_rellis_ids
+
+
+class PointLabeller(Protocol):
+    """``points (N, 4) float32 (lidar frame, m; intensity) -> (N,) RELLIS-3D ids``."""
+
+    def __call__(self, points: np.ndarray) -> np.ndarray: ...
+
+
+class FileLabels:
+    """The labels stored with each sweep (``.label`` files, a bag's ``label`` field)."""
+
+    def __call__(self, scan: LidarScan, where: str) -> np.ndarray:
+        if scan.labels is None:
+            raise RossDataError(f"{where}: lidar sweep at {scan.stamp_us} us has no labels "
+                                "(lidar_labels=file needs .label files); use lidar_labels=model")
+        return scan.labels
+
+
+class ModelLabels:
+    """Labels predicted by a :class:`PointLabeller` from the sweep's points."""
+
+    def __init__(self, labeller: PointLabeller) -> None:
+        self.labeller = labeller
+
+    def __call__(self, scan: LidarScan, where: str) -> np.ndarray:
+        labels = np.asarray(self.labeller(scan.points))
+        if labels.shape != (len(scan.points),):
+            raise RossDataError(f"{where}: the lidar model returned labels of shape {labels.shape} "
+                                f"for {len(scan.points)} points")
+        check_rellis_ids(labels, f"{where}: lidar model output")
+        return labels.astype(np.uint16, copy=False)
+
+
+def make_labeller(cfg: Mapping[str, Any]) -> Callable[[LidarScan, str], np.ndarray]:
+    """The per-sweep label function of ``lidar_labels.kind`` (``file`` | ``model``)."""
+    kind = str(cfg.get("kind", "file"))
+    if kind == "file":
+        return FileLabels()
+    if kind == "model":
+        model_cfg = cfg.get("model")
+        if not model_cfg or "_target_" not in model_cfg:
+            raise RossConfigError("lidar_labels=model needs lidar_labels.model with a _target_ "
+                                  "(a builder returning points (N, 4) -> RELLIS ids (N,))")
+        from hydra.utils import instantiate
+
+        return ModelLabels(instantiate(dict(model_cfg)))
+    raise RossConfigError(f"lidar_labels.kind={kind!r}; expected file or model")
+
+
+class HeightLabeller:
+    """A model-free baseline labeller: ``ground_id`` below ``ground_z_m`` (lidar frame), else ``obstacle_id``.
+
+    It is what ``conf/labels/lidar_labels/model.yaml`` instantiates by default so the model path
+    runs without a trained network; replace ``model._target_`` with a real segmentation model.
+    """
+
+    def __init__(self, *, ground_z_m: float = -1.0, ground_id: int = 3, obstacle_id: int = 9) -> None:
+        self.ground_z_m, self.ground_id, self.obstacle_id = float(ground_z_m), int(ground_id), int(obstacle_id)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        z = points[:, 2]
+        out = np.where(z < self.ground_z_m, self.ground_id, self.obstacle_id).astype(np.uint16)
+        out[~np.any(points[:, :3] != 0, axis=1)] = 0
+        return out
+
+
+def build_height_labeller(*, ground_z_m: float = -1.0, ground_id: int = 3, obstacle_id: int = 9) -> HeightLabeller:
+    """Builder for ``_target_`` (keyword-only)."""
+    return HeightLabeller(ground_z_m=ground_z_m, ground_id=ground_id, obstacle_id=obstacle_id)

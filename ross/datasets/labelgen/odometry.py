@@ -1,0 +1,168 @@
+"""Odometry back-ends: ``T_world_lidar(t)`` of a recording, and its error against truth.
+
+* ``truth``: the twin's ``truth/poses_lidar.txt``.
+* ``poses_file``: a KITTI (12 floats per line; times from a list, or the sweeps' stamps), TUM
+  (``t_s tx ty tz qx qy qz qw``) or stamped (``t_us`` + 12) trajectory, e.g. FAST-LIO2's output.
+* ``kiss_icp``: KISS-ICP on the recording's sweeps, deskewing with the real per-point times.
+
+Every back-end returns a :class:`~ross.datasets.labelgen.timing.Trajectory` of the *lidar* frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ross.datasets.labelgen.timing import Trajectory
+from ross.datasets.sources.base import Recording
+from ross.errors import RossConfigError, RossDataError
+from ross.geometry import absolute_trajectory_error, invert, relative_pose_error
+from ross.sensors.poses import read_kitti_poses, read_stamped_poses, read_tum_poses
+
+
+def truth_odometry(rec: Recording, cfg: Mapping[str, Any], **_: Any) -> Trajectory:
+    """The true lidar trajectory of a twin recording."""
+    truth = rec.truth_poses("lidar")
+    if truth is None:
+        raise RossDataError(f"sequence {rec.name}: odometry=truth needs truth/poses_lidar.txt (twin data); "
+                            "use odometry=kiss_icp or odometry=poses_file")
+    return Trajectory(*truth)
+
+
+def _expand(pattern: str, rec: Recording, raw_dir: Path) -> Path:
+    return Path(str(pattern).format(sequence=rec.name, raw_dir=raw_dir))
+
+
+def poses_file_odometry(rec: Recording, cfg: Mapping[str, Any], *, raw_dir: Path, **_: Any) -> Trajectory:
+    """A trajectory file per sequence (``path`` with ``{raw_dir}``/``{sequence}`` placeholders).
+
+    ``format``: ``kitti`` | ``tum`` | ``stamped``. KITTI poses get their times from ``times``
+    (a file of one time per line, seconds) or, when null, from the sweeps' start stamps.
+    ``frame``: ``lidar`` (poses are T_world_lidar) or ``radar`` (T_world_radar; converted with
+    the nominal T_radar_lidar).
+    """
+    path = _expand(cfg["path"], rec, raw_dir)
+    fmt = str(cfg.get("format", "kitti"))
+    if fmt == "kitti":
+        poses = read_kitti_poses(path)
+        if cfg.get("times"):
+            tpath = _expand(cfg["times"], rec, raw_dir)
+            if not tpath.is_file():
+                raise RossDataError(f"{tpath}: KITTI times file not found")
+            t_us = np.round(np.loadtxt(tpath, ndmin=1, dtype=np.float64) * 1e6).astype(np.int64)
+        else:
+            t_us = np.array([s.stamp_us for s in rec.lidar_scans()], dtype=np.int64)
+        if len(t_us) != len(poses):
+            raise RossDataError(f"{path}: {len(poses)} KITTI poses but {len(t_us)} times")
+    elif fmt == "tum":
+        t_us, poses = read_tum_poses(path)
+    elif fmt == "stamped":
+        t_us, poses = read_stamped_poses(path)
+    else:
+        raise RossConfigError(f"odometry.format={fmt!r}; expected kitti, tum or stamped")
+    frame = str(cfg.get("frame", "lidar"))
+    if frame == "radar":
+        poses = poses @ rec.calib.T_radar_lidar
+    elif frame != "lidar":
+        raise RossConfigError(f"odometry.frame={frame!r}; expected lidar or radar")
+    return Trajectory(t_us, poses)
+
+
+def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Callable[[], None] | None = None,
+                      **_: Any) -> Trajectory:
+    """KISS-ICP over the sweeps in time order.
+
+    Per-point times are normalised to [0, 1] over each sweep as KISS-ICP expects; KISS-ICP
+    deskews every point to the sweep's last point time, so the pose of sweep k is stamped at
+    ``stamp_us + max(time_offset_us)``. Sweeps without time spread (all offsets equal) are
+    registered without deskew (KISS-ICP would return NaN). The first pose is the identity
+    (world = the lidar frame at the end of the first sweep).
+    """
+    from kiss_icp.config import load_config
+    from kiss_icp.kiss_icp import KissICP
+
+    config = load_config(None)
+    config.data.max_range = float(cfg.get("max_range_m", 100.0))
+    config.data.min_range = float(cfg.get("min_range_m", 1.0))
+    config.data.deskew = bool(cfg.get("deskew", True))
+    if cfg.get("voxel_size_m") is not None:
+        config.mapping.voxel_size = float(cfg["voxel_size_m"])
+    else:
+        config.mapping.voxel_size = config.data.max_range / 100.0
+    config.registration.max_num_threads = int(cfg.get("threads", 1))
+    icp = KissICP(config)
+    icp_nodeskew = None
+    times, poses = [], []
+    for scan in rec.lidar_scans():
+        keep = scan.returns()
+        xyz = scan.points[keep, :3].astype(np.float64)
+        off = scan.time_offset_us[keep].astype(np.float64)
+        if len(xyz) == 0:
+            raise RossDataError(f"sequence {rec.name}: lidar sweep at {scan.stamp_us} us has no returns")
+        span = off.max() - off.min() if len(off) else 0.0
+        if config.data.deskew and span > 0:
+            ts = (off - off.min()) / span
+            icp.register_frame(xyz, ts)
+        else:
+            # no time spread: register without motion compensation (same state, deskew off)
+            if icp_nodeskew is None:
+                icp_nodeskew = icp.preprocessor.__class__(config.data.max_range, config.data.min_range, False,
+                                                          config.registration.max_num_threads)
+            keep_pre = icp.preprocessor
+            icp.preprocessor = icp_nodeskew
+            try:
+                icp.register_frame(xyz, np.zeros(len(xyz)))
+            finally:
+                icp.preprocessor = keep_pre
+        if not np.all(np.isfinite(icp.last_pose)):
+            raise RossDataError(f"sequence {rec.name}: KISS-ICP diverged (non-finite pose) at sweep {scan.stamp_us} us")
+        times.append(scan.stamp_us + int(off.max()))
+        poses.append(icp.last_pose.copy())
+        if progress is not None:
+            progress()
+    if len(times) < 2:
+        raise RossDataError(f"sequence {rec.name}: KISS-ICP needs at least two lidar sweeps, got {len(times)}")
+    return Trajectory(np.asarray(times, dtype=np.int64), np.stack(poses))
+
+
+ODOMETRY: dict[str, Callable[..., Trajectory]] = {
+    "truth": truth_odometry,
+    "poses_file": poses_file_odometry,
+    "kiss_icp": kiss_icp_odometry,
+}
+
+
+def estimate_trajectory(rec: Recording, cfg: Mapping[str, Any], **kwargs: Any) -> Trajectory:
+    """``T_world_lidar(t)`` of ``rec`` by the back-end ``cfg.kind``."""
+    kind = str(cfg.get("kind", ""))
+    if kind not in ODOMETRY:
+        raise RossConfigError(f"odometry.kind={kind!r}; expected one of {', '.join(ODOMETRY)}")
+    return ODOMETRY[kind](rec, cfg, **kwargs)
+
+
+def trajectory_errors(est: Trajectory, truth: Trajectory, delta_us: int = 1_000_000) -> dict[str, float]:
+    """ATE (m, first poses aligned) and RPE over ``delta_us`` (m and deg RMS) of ``est`` vs ``truth``.
+
+    Both are compared at the estimate's times that the truth covers.
+    """
+    t = est.t_us[(est.t_us >= truth.start_us) & (est.t_us <= truth.end_us)]
+    if len(t) < 2:
+        raise RossDataError("estimated and true trajectories do not overlap in time")
+    E = est.at(t)
+    G = truth.at(t)
+    step = max(1, int(round(delta_us / max(1.0, float(np.median(np.diff(t)))))))
+    step = min(step, len(t) - 1)
+    rpe_t, rpe_r = relative_pose_error(E, G, delta=step)
+    length = float(np.sum(np.linalg.norm(np.diff(G[:, :3, 3], axis=0), axis=1)))
+    return {"ate_m": absolute_trajectory_error(E, G), "rpe_trans_m": rpe_t, "rpe_rot_deg": float(np.degrees(rpe_r)),
+            "rpe_delta_s": step * float(np.median(np.diff(t))) / 1e6, "length_m": length, "poses": int(len(t))}
+
+
+def align_to(est: Trajectory, truth: Trajectory) -> Trajectory:
+    """``est`` expressed in truth's world frame by aligning the first common pose (for overlays)."""
+    t0 = max(est.start_us, truth.start_us)
+    A = truth.at(t0)[0] @ invert(est.at(t0)[0])
+    return Trajectory(est.t_us, A @ est.poses)

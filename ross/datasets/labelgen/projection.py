@@ -1,0 +1,175 @@
+"""Projection of the labelled voxel map onto a radar scan's Cartesian grid (DESIGN §3).
+
+For a radar scan, the voxels near the radar go through ``inv(T_world_radar(t))`` into the
+radar frame and onto the DESIGN grid (:func:`ross.sensors.navtech.xy_to_pixel`). With
+``per_azimuth_pose`` each voxel uses the radar pose at the time of the azimuth that sees it,
+which is what the uncompensated Cartesian image shows (each azimuth was measured from its own
+pose); without it (or when the radar image is motion-compensated) every voxel uses the pose at
+the scan's reference time ``stamp_us``.
+
+A pixel's label is chosen from the voxels in its column by a rule (:data:`RULES`):
+
+* ``majority``: the most frequent label of the column's voxels within the height band.
+* ``highest``: the highest non-ground voxel within the height band, else the most frequent
+  ground label (what a radar return is dominated by: the tallest scatterer).
+* ``beam``: ``majority`` over the voxels inside the radar's vertical beam only.
+* ``beam_highest``: ``highest`` over the voxels inside the vertical beam only.
+
+Ties of a majority go to the smallest RELLIS-3D id. ``valid`` marks pixels that got a label
+from at least one voxel, optionally dilated by ``valid_dilation_px`` (the added pixels take
+the label of the nearest supported pixel), and never beyond the radar's maximum range.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from ross.datasets.labelgen.timing import Trajectory
+from ross.datasets.labelgen.voxels import ID_TO_INDEX, INDEX_TO_ID, VoxelMap
+from ross.errors import RossConfigError
+from ross.geometry import invert
+from ross.sensors.navtech import PolarScan, grid_coordinates, xy_to_pixel
+from ross.taxonomy import GROUND, rellis_id
+
+RULES = ("majority", "highest", "beam", "beam_highest")
+NUM_LABELS = len(INDEX_TO_ID)
+
+
+@dataclass
+class ProjectionConfig:
+    """How voxels become a label image (see the module docstring). Angles in degrees, lengths in m."""
+
+    rule: str = "highest"
+    height_band_m: tuple[float, float] = (-3.0, 5.0)
+    beam_deg: tuple[float, float] = (-15.0, 15.0)
+    ground_classes: Sequence[str] = field(default_factory=lambda: list(GROUND))
+    valid_dilation_px: int = 0
+    per_azimuth_pose: bool = True
+    max_range_m: float | None = None
+
+    @classmethod
+    def from_config(cls, cfg: Mapping[str, Any]) -> "ProjectionConfig":
+        known = {k: cfg[k] for k in cls.__dataclass_fields__ if k in cfg}
+        out = cls(**known)
+        if out.rule not in RULES:
+            raise RossConfigError(f"projection.rule={out.rule!r}; expected one of {', '.join(RULES)}")
+        out.height_band_m = tuple(float(v) for v in out.height_band_m)  # type: ignore[assignment]
+        out.beam_deg = tuple(float(v) for v in out.beam_deg)  # type: ignore[assignment]
+        if len(out.height_band_m) != 2 or out.height_band_m[0] >= out.height_band_m[1]:
+            raise RossConfigError(f"projection.height_band_m={list(out.height_band_m)}; expected [low, high], low < high")
+        if len(out.beam_deg) != 2 or out.beam_deg[0] >= out.beam_deg[1]:
+            raise RossConfigError(f"projection.beam_deg={list(out.beam_deg)}; expected [low, high], low < high")
+        if int(out.valid_dilation_px) < 0:
+            raise RossConfigError(f"projection.valid_dilation_px={out.valid_dilation_px}; expected >= 0")
+        return out
+
+    def ground_index_mask(self) -> np.ndarray:
+        """``(NUM_LABELS,)`` bool: which label indices are ground classes."""
+        mask = np.zeros(NUM_LABELS, dtype=bool)
+        for name in self.ground_classes:
+            mask[ID_TO_INDEX[rellis_id(name)]] = True
+        return mask
+
+
+def voxels_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Trajectory, size_px: int,
+                          resolution_m: float, per_azimuth_pose: bool, centroid: bool = True
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """Radar-frame positions ``(K, 3)`` float32 and RELLIS ids ``(K,)`` of the voxels near ``scan``.
+
+    ``radar_traj`` is ``T_world_radar(t)``. A voxel's position is the centroid of its winning
+    label's points (``centroid``) or its centre. Only voxels within the grid's square are kept.
+    """
+    T0 = radar_traj.at(scan.stamp_us)[0]
+    half = (size_px / 2.0) * resolution_m
+    idx = vmap.near(T0[0, 3], T0[1, 3], half * 1.05 + 1.0)
+    if len(idx) == 0:
+        return np.zeros((0, 3), np.float32), np.zeros(0, np.uint8)
+    world = vmap.centres(idx, centroid=centroid)
+    T0_inv = invert(T0)
+    p = world @ T0_inv[:3, :3].T + T0_inv[:3, 3]
+    near = (np.abs(p[:, 0]) <= half + resolution_m) & (np.abs(p[:, 1]) <= half + resolution_m)
+    p, world, labels = p[near], world[near], vmap.label[idx[near]]
+    if per_azimuth_pose and len(p):
+        az = np.asarray(scan.azimuth_rad, dtype=np.float64)
+        order = np.argsort(az, kind="stable")
+        az_sorted = az[order]
+        ang = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2.0 * np.pi)
+        j = np.searchsorted(az_sorted, ang)
+        lo = (j - 1) % len(az_sorted)
+        hi = j % len(az_sorted)
+        d_lo = np.abs(np.angle(np.exp(1j * (ang - az_sorted[lo]))))
+        d_hi = np.abs(np.angle(np.exp(1j * (ang - az_sorted[hi]))))
+        nearest = order[np.where(d_lo <= d_hi, lo, hi)]
+        T_inv = invert(radar_traj.at(np.asarray(scan.azimuth_time_us, dtype=np.int64)))
+        R = T_inv[nearest, :3, :3]
+        t = T_inv[nearest, :3, 3]
+        p = np.einsum("nij,nj->ni", R, world) + t
+    return p.astype(np.float32), labels
+
+
+def label_image(points_radar: np.ndarray, labels: np.ndarray, size_px: int, resolution_m: float,
+                cfg: ProjectionConfig, max_range_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(label (H, W) uint8 RELLIS ids, valid (H, W) bool)`` from radar-frame voxel centres.
+
+    ``max_range_m`` (the radar's) bounds ``valid``; the config's ``max_range_m`` overrides it.
+    """
+    x, y, z = points_radar[:, 0], points_radar[:, 1], points_radar[:, 2]
+    row, col = xy_to_pixel(x, y, size_px, resolution_m)
+    keep = (row >= 0) & (row < size_px) & (col >= 0) & (col < size_px)
+    keep &= (z >= cfg.height_band_m[0]) & (z <= cfg.height_band_m[1])
+    if cfg.rule.startswith("beam"):
+        el = np.degrees(np.arctan2(z, np.hypot(x, y)))
+        keep &= (el >= cfg.beam_deg[0]) & (el <= cfg.beam_deg[1])
+    pix = (row * size_px + col)[keep]
+    li = ID_TO_INDEX[labels[keep]].astype(np.int64)
+    zk = z[keep]
+    P = size_px * size_px
+    out = np.zeros(P, dtype=np.uint8)
+    if cfg.rule in ("majority", "beam"):
+        support = _majority(pix, li, P, out)
+    else:
+        ground = cfg.ground_index_mask()[li]
+        support = _majority(pix[ground], li[ground], P, out)
+        ng = ~ground
+        if np.any(ng):
+            order = np.lexsort((zk[ng], pix[ng]))
+            p_s = pix[ng][order]
+            last = np.r_[p_s[1:] != p_s[:-1], True]
+            out[p_s[last]] = INDEX_TO_ID[li[ng][order][last]]
+            support[p_s[last]] = True
+    label = out.reshape(size_px, size_px)
+    valid = support.reshape(size_px, size_px)
+    if cfg.valid_dilation_px > 0 and valid.any():
+        dist, (ii, jj) = ndimage.distance_transform_edt(~valid, return_indices=True)
+        grow = (dist <= cfg.valid_dilation_px) & ~valid
+        label = np.where(grow, label[ii, jj], label)
+        valid = valid | grow
+    limit = cfg.max_range_m if cfg.max_range_m is not None else max_range_m
+    if limit is not None:
+        gx, gy = grid_coordinates(size_px, resolution_m)
+        inside = np.hypot(gx, gy) <= limit
+        valid &= inside
+        label = np.where(inside, label, 0).astype(np.uint8)
+    label = np.where(valid, label, 0).astype(np.uint8)
+    return label, valid
+
+
+def _majority(pix: np.ndarray, li: np.ndarray, P: int, out: np.ndarray) -> np.ndarray:
+    """Write the most frequent label index per pixel (ties: smallest) into ``out``; return support."""
+    support = np.zeros(P, dtype=bool)
+    if len(pix) == 0:
+        return support
+    key = pix * NUM_LABELS + li
+    uniq, counts = np.unique(key, return_counts=True)
+    p_u, l_u = uniq // NUM_LABELS, uniq % NUM_LABELS
+    order = np.lexsort((l_u, -counts, p_u))
+    p_s = p_u[order]
+    first = np.r_[True, p_s[1:] != p_s[:-1]]
+    out[p_s[first]] = INDEX_TO_ID[l_u[order][first]]
+    support[p_s[first]] = True
+    return support

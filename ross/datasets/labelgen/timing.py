@@ -1,0 +1,93 @@
+"""Time: trajectories queried at any time, per-point deskewing, which sweeps matter for a scan.
+
+A :class:`Trajectory` holds ``T_world_<sensor>`` samples at increasing ``t_us`` and interpolates
+them (slerp + linear, :func:`ross.geometry.interpolate_poses`) over the bracketing samples only,
+so a query costs the same on a long sequence as on a short one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ross.errors import RossDataError
+from ross.geometry import interpolate_poses, invert
+from ross.sensors.lidar import LidarScan
+
+
+@dataclass
+class Trajectory:
+    """Poses ``T_world_<sensor> (N, 4, 4)`` at ``t_us (N,)`` int64, strictly increasing."""
+
+    t_us: np.ndarray
+    poses: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.t_us = np.asarray(self.t_us, dtype=np.int64)
+        self.poses = np.asarray(self.poses, dtype=np.float64)
+        if len(self.t_us) < 2 or self.poses.shape != (len(self.t_us), 4, 4):
+            raise RossDataError(f"a trajectory needs >= 2 poses (N, 4, 4) with N times; got {self.poses.shape}")
+        if np.any(np.diff(self.t_us) <= 0):
+            raise RossDataError("trajectory times are not strictly increasing")
+        if not np.all(np.isfinite(self.poses)):
+            raise RossDataError("trajectory holds non-finite poses")
+
+    @property
+    def start_us(self) -> int:
+        return int(self.t_us[0])
+
+    @property
+    def end_us(self) -> int:
+        return int(self.t_us[-1])
+
+    def covers(self, t0_us: int, t1_us: int) -> bool:
+        return self.start_us <= t0_us and t1_us <= self.end_us
+
+    def at(self, query_us: np.ndarray | int) -> np.ndarray:
+        """Poses ``(M, 4, 4)`` at ``query_us`` (M,) us; outside the trajectory is an error."""
+        q = np.atleast_1d(np.asarray(query_us, dtype=np.int64))
+        lo = max(int(np.searchsorted(self.t_us, q.min(), side="right")) - 1, 0)
+        hi = min(int(np.searchsorted(self.t_us, q.max(), side="left")) + 1, len(self.t_us))
+        hi = max(hi, lo + 2)
+        return interpolate_poses(self.t_us[lo:hi], self.poses[lo:hi], q)
+
+    def compose_right(self, T: np.ndarray) -> "Trajectory":
+        """The trajectory of a rigidly attached sensor: ``T_world_b = T_world_a @ T`` (``T = T_a_b``)."""
+        return Trajectory(self.t_us.copy(), self.poses @ T)
+
+
+def radar_trajectory(lidar: Trajectory, T_radar_lidar: np.ndarray) -> Trajectory:
+    """``T_world_radar(t) = T_world_lidar(t) @ inv(T_radar_lidar)``."""
+    return lidar.compose_right(invert(T_radar_lidar))
+
+
+def deskew_to_world(scan: LidarScan, trajectory: Trajectory, mask: np.ndarray | None = None) -> np.ndarray:
+    """World-frame xyz ``(K, 3)`` float64 of the scan's points (``mask`` selects them).
+
+    Each point is moved by the lidar pose at its own time ``stamp_us + time_offset_us``
+    (exactly: one interpolated pose per distinct time offset, e.g. per Ouster column).
+    """
+    xyz = scan.points[:, :3]
+    offsets = scan.time_offset_us
+    if mask is not None:
+        xyz, offsets = xyz[mask], offsets[mask]
+    if len(xyz) == 0:
+        return np.zeros((0, 3))
+    uniq, inverse = np.unique(offsets, return_inverse=True)
+    poses = trajectory.at(scan.stamp_us + uniq.astype(np.int64))
+    R = poses[inverse, :3, :3]
+    t = poses[inverse, :3, 3]
+    return np.einsum("nij,nj->ni", R, xyz.astype(np.float64)) + t
+
+
+def sweep_span_us(scan: LidarScan) -> tuple[int, int]:
+    """First and last point time of a sweep (us)."""
+    if len(scan.time_offset_us) == 0:
+        return scan.stamp_us, scan.stamp_us
+    return scan.stamp_us + int(scan.time_offset_us.min()), scan.stamp_us + int(scan.time_offset_us.max())
+
+
+def sweeps_in_window(sweep_start_us: np.ndarray, sweep_end_us: np.ndarray, t0_us: int, t1_us: int) -> np.ndarray:
+    """Indices of the sweeps whose time span overlaps ``[t0_us, t1_us]``."""
+    return np.flatnonzero((np.asarray(sweep_end_us) >= t0_us) & (np.asarray(sweep_start_us) <= t1_us))

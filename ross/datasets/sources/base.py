@@ -1,0 +1,117 @@
+"""The source (dataset plugin) protocol: a raw recording as in-memory scans (DESIGN §3).
+
+A :class:`Source` lists the sequences of a raw folder and opens each as a :class:`Recording`,
+which yields :class:`~ross.sensors.navtech.PolarScan` radar revolutions and
+:class:`~ross.sensors.lidar.LidarScan` sweeps in time order, with the nominal calibration
+(``calib.T_radar_lidar``) and, when the source has it, truth (poses, per-scan radar labels).
+A new source is one small class implementing :meth:`Source.sequences` and :meth:`Source.open`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from abc import ABC, abstractmethod
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ross.errors import RossDataError
+from ross.sensors.lidar import LidarScan
+from ross.sensors.navtech import PolarScan
+from ross.sensors.sequence_folder import Calib
+
+
+class Recording(ABC):
+    """One sequence of a raw recording.
+
+    Attributes:
+        name: the sequence name (the HDF5 file is ``<name>.h5``).
+        calib: the nominal (user-measured) calibration; ``calib.T_radar_lidar`` maps lidar
+            points into the radar frame.
+        truth_calib: the true calibration when the source knows it (the twin), else None.
+    """
+
+    name: str
+    calib: Calib
+    truth_calib: Calib | None = None
+
+    @abstractmethod
+    def radar_scans(self) -> Iterator[PolarScan]:
+        """Radar revolutions in time order."""
+
+    @abstractmethod
+    def lidar_scans(self) -> Iterator[LidarScan]:
+        """LIDAR sweeps in time order (``stamp_us`` = sweep start, offsets >= 0)."""
+
+    def num_radar_scans(self) -> int | None:
+        """How many radar scans :meth:`radar_scans` yields, when known cheaply (progress bars)."""
+        return None
+
+    def num_lidar_scans(self) -> int | None:
+        """How many sweeps :meth:`lidar_scans` yields, when known cheaply."""
+        return None
+
+    def truth_poses(self, sensor: str) -> tuple[np.ndarray, np.ndarray] | None:
+        """True ``(t_us (N,), T_world_<sensor> (N, 4, 4))``, or None without truth."""
+        return None
+
+    def truth_label(self, scan: PolarScan) -> np.ndarray | None:
+        """True ``(H, W)`` uint8 RELLIS id image of ``scan`` on :attr:`truth_grid`, or None."""
+        return None
+
+    @property
+    def truth_grid(self) -> tuple[int, float] | None:
+        """``(size_px, resolution_m)`` of the truth label images, or None."""
+        return None
+
+    @property
+    def has_truth(self) -> bool:
+        return self.truth_grid is not None
+
+    @abstractmethod
+    def fingerprint(self) -> str:
+        """A short string that changes when the recording's content changes (the config hash)."""
+
+
+class Source(ABC):
+    """A folder of raw sequences of one kind (twin folders, bags, radar-PNG folders)."""
+
+    #: the name of the source in ``conf/labels/source/`` (``source.kind``)
+    kind: str = ""
+
+    def __init__(self, raw_dir: str | Path, **options: Any) -> None:
+        self.raw_dir = Path(raw_dir)
+        if not self.raw_dir.is_dir():
+            raise RossDataError(f"{self.raw_dir}: raw data folder not found")
+        self.options = options
+
+    @abstractmethod
+    def sequences(self) -> list[str]:
+        """Sequence names in the raw folder, sorted."""
+
+    @abstractmethod
+    def open(self, name: str) -> Recording:
+        """Open sequence ``name``."""
+
+    def splits(self) -> dict[str, list[str]] | None:
+        """Train/val/test sequence names when the raw folder says (``splits.yaml``), else None."""
+        path = self.raw_dir / "splits.yaml"
+        if not path.is_file():
+            return None
+        with open(path) as f:
+            data = yaml.safe_load(f) or {}
+        if not isinstance(data, dict):
+            raise RossDataError(f"{path}: expected a mapping split -> list of sequence names")
+        return {str(k): [str(s) for s in (v or [])] for k, v in data.items()}
+
+
+def file_fingerprint(paths: list[Path]) -> str:
+    """Hash of the names, sizes and modification times of ``paths`` (cheap content identity)."""
+    h = hashlib.sha1()
+    for p in sorted(paths):
+        st = p.stat()
+        h.update(f"{p.name}:{st.st_size}:{st.st_mtime_ns};".encode())
+    return h.hexdigest()[:16]

@@ -1,0 +1,109 @@
+"""Folders of real-format files: Oxford/Boreas radar PNGs, RELLIS-3D/SemanticKITTI lidar scans.
+
+```
+<raw_dir>/<sequence>/
+  radar/<t_us>.png            polar scans: oxford8 (8-bit, Oxford/Boreas) or ross16 layout
+  lidar/<t_us>.bin            float32 x,y,z,intensity (<t_us> = sweep start)
+  lidar/<t_us>.time.npy       optional int32 per-point offsets (us); else see time_from_azimuth
+  labels/<t_us>.label         uint32 RELLIS-3D ids (SemanticKITTI layout; or lidar_labels/)
+  calib.yaml                  T_radar_lidar, T_imu_lidar, radar: {resolution_m, encoder_size, ...}
+  poses.txt / times.txt       for odometry=poses_file (KITTI + times, or TUM)
+```
+
+Without per-point times, ``time_from_azimuth`` (``cw`` | ``ccw``) spreads a sweep's points
+over ``lidar_period_us`` by their azimuth (a spinning lidar's order); ``null`` puts every point
+at the sweep stamp (no deskew).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from ross.datasets.sources.base import Recording, Source, file_fingerprint
+from ross.errors import RossConfigError, RossDataError
+from ross.sensors import lidar as lidar_io
+from ross.sensors.lidar import LidarScan
+from ross.sensors.navtech import PolarScan, read_polar_png
+from ross.sensors.sequence_folder import read_calib
+
+
+def _stamps(folder: Path, suffix: str) -> np.ndarray:
+    if not folder.is_dir():
+        return np.zeros(0, dtype=np.int64)
+    names = [p.name[: -len(suffix)] for p in folder.iterdir() if p.name.endswith(suffix)]
+    return np.array(sorted(int(n) for n in names if n.isdigit()), dtype=np.int64)
+
+
+class FolderSequence(Recording):
+    """One folder of radar PNGs, lidar scans and label files."""
+
+    def __init__(self, path: Path, time_from_azimuth: str | None = None, lidar_period_us: int = 100_000,
+                 calib: str | None = None) -> None:
+        self.path = Path(path)
+        self.name = self.path.name
+        self.calib = read_calib(Path(calib) if calib else self.path / "calib.yaml")
+        if time_from_azimuth not in (None, "cw", "ccw"):
+            raise RossConfigError(f"source.time_from_azimuth={time_from_azimuth!r}; expected cw, ccw or null")
+        self.time_from_azimuth, self.period_us = time_from_azimuth, int(lidar_period_us)
+        self.radar_stamps = _stamps(self.path / "radar", ".png")
+        self.lidar_stamps = _stamps(self.path / "lidar", ".bin")
+        self.label_dir = next((self.path / d for d in ("labels", "lidar_labels") if (self.path / d).is_dir()), None)
+        if len(self.radar_stamps) == 0 or len(self.lidar_stamps) == 0:
+            raise RossDataError(f"{self.path}: needs radar/<t_us>.png and lidar/<t_us>.bin files "
+                                f"(found {len(self.radar_stamps)} and {len(self.lidar_stamps)})")
+
+    def radar_scans(self) -> Iterator[PolarScan]:
+        r = self.calib.radar
+        for s in self.radar_stamps:
+            yield read_polar_png(self.path / "radar" / f"{s}.png", resolution_m=r.get("resolution_m"),
+                                 range_offset_m=float(r.get("range_offset_m", 0.0)),
+                                 encoder_size=int(r.get("encoder_size", 5600)))
+
+    def lidar_scans(self) -> Iterator[LidarScan]:
+        for s in self.lidar_stamps:
+            points = lidar_io.read_bin(self.path / "lidar" / f"{s}.bin")
+            tpath = self.path / "lidar" / f"{s}.time.npy"
+            if tpath.is_file():
+                offsets = np.load(tpath).astype(np.int32)
+                if offsets.shape != (len(points),):
+                    raise RossDataError(f"{tpath}: {offsets.shape} offsets for {len(points)} points")
+            elif self.time_from_azimuth:
+                ang = np.mod(np.arctan2(points[:, 1], points[:, 0]), 2 * np.pi)
+                frac = ang / (2 * np.pi) if self.time_from_azimuth == "ccw" else 1.0 - ang / (2 * np.pi)
+                offsets = np.round(frac * (self.period_us - 1)).astype(np.int32)
+            else:
+                offsets = np.zeros(len(points), dtype=np.int32)
+            labels = None
+            if self.label_dir is not None and (self.label_dir / f"{s}.label").is_file():
+                labels = lidar_io.read_label(self.label_dir / f"{s}.label", num_points=len(points))
+            yield LidarScan(stamp_us=int(s), points=points, time_offset_us=offsets, labels=labels)
+
+    def num_radar_scans(self) -> int:
+        return len(self.radar_stamps)
+
+    def num_lidar_scans(self) -> int:
+        return len(self.lidar_stamps)
+
+    def fingerprint(self) -> str:
+        files = [p for p in self.path.iterdir() if p.is_file()]
+        return file_fingerprint(files) + f"-{len(self.radar_stamps)}-{len(self.lidar_stamps)}"
+
+
+class FolderSource(Source):
+    """``<raw_dir>/<sequence>/`` folders with ``radar/`` and ``lidar/`` sub-folders."""
+
+    kind = "folder"
+
+    def sequences(self) -> list[str]:
+        names = sorted(p.name for p in self.raw_dir.iterdir() if (p / "radar").is_dir() and (p / "lidar").is_dir())
+        if not names:
+            raise RossDataError(f"{self.raw_dir}: no sequence folders with radar/ and lidar/ sub-folders")
+        return names
+
+    def open(self, name: str) -> FolderSequence:
+        o = self.options
+        return FolderSequence(self.raw_dir / name, time_from_azimuth=o.get("time_from_azimuth"),
+                              lidar_period_us=int(o.get("lidar_period_us", 100_000)), calib=o.get("calib"))

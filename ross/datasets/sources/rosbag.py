@@ -1,0 +1,74 @@
+"""ROS 1 / ROS 2 bags as a source, through :class:`ross.sensors.rosbag.BagRecording`.
+
+``<raw_dir>/`` holds one recording per sequence: a ROS 2 bag folder (``metadata.yaml``), or a
+ROS 1 ``<name>.bag`` file; topic names come from ``source.topics``. Labels come from the
+clouds' ``label`` field (twin exports) or a model; there is no truth in a bag.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+from ross.datasets.sources.base import Recording, Source, file_fingerprint
+from ross.errors import RossDataError
+from ross.sensors.lidar import LidarScan
+from ross.sensors.navtech import PolarScan
+
+
+class BagSequence(Recording):
+    """One bag; the calibration is the bag's ``calib.yaml`` (or ``calib`` given)."""
+
+    def __init__(self, path: Path, topics: dict[str, str | None] | None = None, calib: str | None = None,
+                 resolution_m: float | None = None) -> None:
+        from ross.sensors.rosbag import BagRecording, BagTopics
+
+        bag_topics = BagTopics(**{k: v for k, v in (topics or {}).items() if k in ("lidar", "imu", "radar")})
+        self.bag = BagRecording(path, topics=bag_topics, calib=calib, resolution_m=resolution_m)
+        if self.bag.calib is None:
+            raise RossDataError(f"{path}: no calib.yaml found for the bag (in the bag folder, <stem>.calib.yaml "
+                                "or its parent folder); set source.calib")
+        self.path = Path(path)
+        self.name = self.bag.name
+        self.calib = self.bag.calib
+
+    def radar_scans(self) -> Iterator[PolarScan]:
+        return self.bag.radar_scans()
+
+    def lidar_scans(self) -> Iterator[LidarScan]:
+        return self.bag.lidar_scans()
+
+    def fingerprint(self) -> str:
+        files = [p for p in self.path.iterdir() if p.is_file()] if self.path.is_dir() else [self.path]
+        return file_fingerprint(files)
+
+
+class RosbagSource(Source):
+    """A folder of bags (ROS 2 folders with ``metadata.yaml``, or ROS 1 ``.bag`` files)."""
+
+    kind = "rosbag"
+
+    def _paths(self) -> dict[str, Path]:
+        out: dict[str, Path] = {}
+        for p in sorted(self.raw_dir.iterdir()):
+            if p.is_dir() and (p / "metadata.yaml").is_file():
+                out[p.name] = p
+            elif p.is_file() and p.suffix == ".bag":
+                out[p.stem] = p
+        if not out and (self.raw_dir / "metadata.yaml").is_file():
+            out[self.raw_dir.name] = self.raw_dir
+        return out
+
+    def sequences(self) -> list[str]:
+        names = sorted(self._paths())
+        if not names:
+            raise RossDataError(f"{self.raw_dir}: no ROS bags (ROS 2 folders with metadata.yaml or ROS 1 .bag files)")
+        return names
+
+    def open(self, name: str) -> BagSequence:
+        paths = self._paths()
+        if name not in paths:
+            raise RossDataError(f"{self.raw_dir}: no bag named {name!r}; have {', '.join(paths) or 'none'}")
+        o = self.options
+        return BagSequence(paths[name], topics=o.get("topics"), calib=o.get("calib"),
+                           resolution_m=o.get("resolution_m"))

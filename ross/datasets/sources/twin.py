@@ -1,0 +1,78 @@
+"""The digital twin's sequence folders (issue 3 layout) as a source, with its truth."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from ross.datasets.sources.base import Recording, Source, file_fingerprint
+from ross.errors import RossDataError
+from ross.sensors.lidar import LidarScan
+from ross.sensors.navtech import PolarScan
+from ross.sensors.sequence_folder import META, SequenceFolder
+
+
+class TwinRecording(Recording):
+    """A complete sequence folder (``meta.yaml`` present) read with :class:`SequenceFolder`."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.folder = SequenceFolder(path)
+        self.name = self.folder.name
+        self.calib = self.folder.calib
+        self.truth_calib = self.folder.truth_calib
+
+    def radar_scans(self) -> Iterator[PolarScan]:
+        for stamp in self.folder.radar_stamps_us:
+            yield self.folder.read_radar(int(stamp))
+
+    def lidar_scans(self) -> Iterator[LidarScan]:
+        for stamp in self.folder.lidar_stamps_us:
+            yield self.folder.read_lidar(int(stamp))
+
+    def num_radar_scans(self) -> int:
+        return len(self.folder.radar_stamps_us)
+
+    def num_lidar_scans(self) -> int:
+        return len(self.folder.lidar_stamps_us)
+
+    def truth_poses(self, sensor: str) -> tuple[np.ndarray, np.ndarray] | None:
+        if not (self.folder.path / "truth" / f"poses_{sensor}.txt").is_file():
+            return None
+        return self.folder.truth_poses(sensor)
+
+    @property
+    def truth_grid(self) -> tuple[int, float] | None:
+        grid = self.folder.meta.get("truth_grid")
+        if not grid or not (self.folder.path / "truth" / "radar_labels").is_dir():
+            return None
+        return int(grid["size_px"]), float(grid["resolution_m"])
+
+    def truth_label(self, scan: PolarScan) -> np.ndarray | None:
+        if self.truth_grid is None:
+            return None
+        return self.folder.read_truth_radar_label(scan.stamp_us)
+
+    def fingerprint(self) -> str:
+        return file_fingerprint([self.folder.path / META, self.folder.path / "calib.yaml"])
+
+
+class TwinSource(Source):
+    """``<raw_dir>/<sequence>/`` folders written by ``ross sim`` (or any SequenceFolderWriter)."""
+
+    kind = "twin"
+
+    def sequences(self) -> list[str]:
+        names = sorted(p.name for p in self.raw_dir.iterdir() if (p / META).is_file())
+        if not names:
+            raise RossDataError(f"{self.raw_dir}: no complete sequence folders (<name>/{META}) found")
+        return names
+
+    def incomplete(self) -> list[str]:
+        """Sequence folders without ``meta.yaml`` (a killed twin run)."""
+        return sorted(p.name for p in self.raw_dir.iterdir() if p.is_dir() and (p / "radar").is_dir()
+                      and not (p / META).is_file())
+
+    def open(self, name: str) -> TwinRecording:
+        return TwinRecording(self.raw_dir / name)

@@ -1,0 +1,20 @@
+"""``ross sim``: generate digital-twin sequences. Arguments are Hydra overrides, e.g.
+``ross sim preset=quick out_dir=DIR seed=3 lidar.columns=2048 trajectory.file=PATH preview=true``."""
+
+from __future__ import annotations
+
+import time
+
+from ross.sim.generate import load_config, run
+
+
+def main(argv: list[str]) -> int:
+    """Entry point of ``ross sim`` (a RossError propagates to ross.cli: one line, exit 2)."""
+    if argv and argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return 0
+    cfg = load_config(argv)
+    t0 = time.perf_counter()
+    paths = run(cfg)
+    print(f"ross sim: {len(paths)} sequences in {cfg.out_dir} ({time.perf_counter() - t0:.1f} s)")
+    return 0

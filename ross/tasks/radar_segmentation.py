@@ -1,0 +1,186 @@
+"""The radar segmentation LightningModule: cross-entropy training, dataset-level confusion metrics.
+
+One ``MulticlassConfusionMatrix(ignore_index=255)`` per stage accumulates ``M[true, pred]``
+over the whole epoch (summed across DDP processes); IoU/Acc/mIoU/mAcc/aAcc come from it by
+:func:`ross.analysis.metrics.segmentation_metrics` and are logged as ``<stage>/mIoU`` etc.
+The last matrix of each stage is kept in :attr:`RadarSegTask.confusion` for ``results.json``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import lightning as L
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torchmetrics.classification import MulticlassConfusionMatrix
+
+from ross.analysis.metrics import segmentation_metrics
+from ross.errors import RossConfigError
+from ross.taxonomy import IGNORE_INDEX
+
+STAGES = ("train", "val", "test")
+
+
+def segmentation_loss(logits: torch.Tensor, mask: torch.Tensor, weight: torch.Tensor | None = None,
+                      ignore_index: int = IGNORE_INDEX) -> torch.Tensor:
+    """Cross-entropy over pixels whose label is not ``ignore_index`` (weighted mean, as PyTorch).
+
+    Unlike ``F.cross_entropy(reduction="mean")`` it is 0 (not NaN) for a batch without labelled
+    pixels, and needs no host synchronisation. ``logits (B, K, H, W)``, ``mask (B, H, W) int64``.
+    """
+    total = F.cross_entropy(logits, mask, weight=weight, ignore_index=ignore_index, reduction="sum")
+    valid = mask != ignore_index
+    if weight is None:
+        denom = valid.sum()
+    else:
+        denom = (weight[mask.clamp(0, logits.shape[1] - 1)] * valid).sum()
+    return total / denom.clamp_min(1e-12)
+
+
+def weights_from_frequencies(frequencies: Sequence[float]) -> list[float]:
+    """Median-frequency balancing: ``w_c = median(f) / f_c`` over present classes, 0 for absent ones."""
+    f = np.asarray(frequencies, dtype=np.float64)
+    present = f > 0
+    if not present.any():
+        raise RossConfigError(f"class frequencies {f.tolist()} are all zero: no labelled training pixel")
+    w = np.zeros_like(f)
+    w[present] = np.median(f[present]) / f[present]
+    return w.tolist()
+
+
+class RadarSegTask(L.LightningModule):
+    """Semantic segmentation of radar images.
+
+    Args:
+        net: any module ``(B, C, H, W) -> (B, K, H, W)`` logits, or a dict ``{"out", "aux"}`` in training.
+        optimizer: factory ``params -> Optimizer`` (a Hydra ``_partial_``); None for evaluation only.
+        scheduler: factory ``(optimizer, total_steps=...) -> LRScheduler`` stepped per step, or None.
+        class_names: the K training class names (saved in checkpoints; eval.py checks them).
+        class_weights: False (plain CE), True (median-frequency weights from the data module's
+            training-split pixel frequencies, computed at fit start), or K explicit weights.
+        ignore_index: label of pixels without a class (255).
+        aux_weight: factor of the auxiliary head's loss when the net returns one.
+        train_metrics: also accumulate the training confusion matrix and log ``train/mIoU`` ...
+            per epoch; it costs an argmax over the logits every step (~5 % of a CPU step).
+        experiment: name of the configuration (e.g. ``ch3cls2_1``), saved in checkpoints.
+        test_prefix: logging prefix of the test loop (eval.py sets it to the split it evaluates).
+    """
+
+    def __init__(self, net: nn.Module, optimizer: Callable[..., torch.optim.Optimizer] | None = None,
+                 scheduler: Callable[..., Any] | None = None, *, class_names: Sequence[str],
+                 class_weights: bool | Sequence[float] = False, ignore_index: int = IGNORE_INDEX,
+                 aux_weight: float = 0.4, train_metrics: bool = False, experiment: str | None = None,
+                 test_prefix: str = "test") -> None:
+        super().__init__()
+        class_names = [str(n) for n in class_names]
+        if not isinstance(class_weights, bool):
+            class_weights = [float(w) for w in class_weights]
+            if len(class_weights) != len(class_names):
+                raise RossConfigError(f"task.class_weights has {len(class_weights)} values for "
+                                      f"{len(class_names)} classes {class_names}")
+        self.save_hyperparameters({"class_names": class_names, "class_weights": class_weights,
+                                   "ignore_index": int(ignore_index), "aux_weight": float(aux_weight),
+                                   "train_metrics": bool(train_metrics), "experiment": experiment})
+        self.net = net
+        self.optimizer_factory = optimizer
+        self.scheduler_factory = scheduler
+        self.test_prefix = test_prefix
+        k = len(class_names)
+        initial = class_weights if isinstance(class_weights, list) else [1.0] * k
+        self.register_buffer("loss_weight", torch.tensor(initial, dtype=torch.float32), persistent=False)
+        # keys "<stage>_cm": a ModuleDict key may not shadow nn.Module.train
+        self.confmats = nn.ModuleDict({
+            f"{s}_cm": MulticlassConfusionMatrix(k, ignore_index=ignore_index, validate_args=False) for s in STAGES
+        })
+        #: stage -> last epoch's (K, K) int64 confusion matrix ``M[true, pred]``
+        self.confusion: dict[str, np.ndarray] = {}
+
+    @property
+    def class_names(self) -> list[str]:
+        return list(self.hparams["class_names"])
+
+    # -- set-up -----------------------------------------------------------------------------
+    def setup(self, stage: str) -> None:
+        if stage == "fit" and self.hparams["class_weights"] is True:
+            dm = self.trainer.datamodule
+            freqs = getattr(dm, "class_frequencies", None)
+            if freqs is None:
+                raise RossConfigError("task.class_weights=true needs a data module with class_frequencies")
+            weights = weights_from_frequencies(freqs() if callable(freqs) else freqs)
+            self.hparams["class_weights"] = weights
+            self.loss_weight.copy_(torch.tensor(weights, dtype=torch.float32))
+
+    def _weight(self) -> torch.Tensor | None:
+        return None if self.hparams["class_weights"] is False else self.loss_weight
+
+    # -- steps ------------------------------------------------------------------------------
+    def forward(self, image: torch.Tensor) -> torch.Tensor:
+        out = self.net(image)
+        return out["out"] if isinstance(out, Mapping) else out
+
+    def _loss(self, out: torch.Tensor | Mapping[str, torch.Tensor], mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        ii, w = self.hparams["ignore_index"], self._weight()
+        logits, aux = (out["out"], out.get("aux")) if isinstance(out, Mapping) else (out, None)
+        loss = segmentation_loss(logits, mask, w, ii)
+        if aux is not None:
+            loss = loss + self.hparams["aux_weight"] * segmentation_loss(aux, mask, w, ii)
+        return loss, logits
+
+    def _step(self, batch: Mapping[str, torch.Tensor], stage: str, prefix: str) -> torch.Tensor:
+        mask = batch["mask"]
+        loss, logits = self._loss(self.net(batch["image"]), mask)
+        if stage != "train" or self.hparams["train_metrics"]:
+            self.confmats[f"{stage}_cm"].update(logits.detach().argmax(1), mask)
+        self.log(f"{prefix}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True,
+                 batch_size=mask.shape[0], sync_dist=stage != "train")
+        return loss
+
+    def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        return self._step(batch, "train", "train")
+
+    def validation_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
+        self._step(batch, "val", "val")
+
+    def test_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> None:
+        self._step(batch, "test", self.test_prefix)
+
+    # -- epoch metrics ----------------------------------------------------------------------
+    def _log_metrics(self, stage: str, prefix: str) -> None:
+        metric = self.confmats[f"{stage}_cm"]
+        cm = metric.compute()  # summed over DDP processes
+        metric.reset()
+        if self.trainer.sanity_checking:
+            return
+        self.confusion[stage] = cm.detach().cpu().numpy().astype(np.int64)
+        s = segmentation_metrics(self.confusion[stage])
+        values = {f"{prefix}/mAcc": s["macc"], f"{prefix}/aAcc": s["aacc"]}
+        for name, iou, acc in zip(self.class_names, s["iou"], s["acc"]):
+            values[f"{prefix}/IoU_{name}"] = float(iou)
+            values[f"{prefix}/Acc_{name}"] = float(acc)
+        # identical on every process already; sync_dist only silences Lightning's DDP warning
+        self.log(f"{prefix}/mIoU", s["miou"], prog_bar=True, sync_dist=True)
+        self.log_dict(values, sync_dist=True)
+
+    def on_train_epoch_end(self) -> None:
+        if self.hparams["train_metrics"]:
+            self._log_metrics("train", "train")
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_metrics("val", "val")
+
+    def on_test_epoch_end(self) -> None:
+        self._log_metrics("test", self.test_prefix)
+
+    # -- optimisation -----------------------------------------------------------------------
+    def configure_optimizers(self) -> Any:
+        if self.optimizer_factory is None:
+            raise RossConfigError("RadarSegTask was built without an optimizer: it can only evaluate")
+        optimizer = self.optimizer_factory(params=[p for p in self.parameters() if p.requires_grad])
+        if self.scheduler_factory is None:
+            return optimizer
+        scheduler = self.scheduler_factory(optimizer, total_steps=int(self.trainer.estimated_stepping_batches))
+        return {"optimizer": optimizer, "lr_scheduler": {"scheduler": scheduler, "interval": "step"}}

@@ -1,0 +1,103 @@
+"""Training: seed -> data module, net, task, callbacks, loggers, trainer -> fit -> validate the best
+checkpoint -> ``results.json`` + ``confusion.png`` in the run folder -> the sweeper's metric.
+
+``python train.py`` (the entry script) calls :func:`main`; tests call :func:`train` on a
+composed config.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+from lightning.pytorch.callbacks import ModelCheckpoint
+from omegaconf import DictConfig, OmegaConf
+
+from ross.errors import RossConfigError
+from ross.evaluate import build_task, save_evaluation
+from ross.utils.instantiate import instantiate, instantiate_dict
+
+log = logging.getLogger(__name__)
+
+
+def resolve_ckpt_path(cfg: DictConfig) -> str | None:
+    """``cfg.ckpt_path`` as a file to resume from.
+
+    ``"last"`` means this run folder's ``checkpoints/last.ckpt`` when it exists (a run restarted
+    with ``hydra.run.dir=OLD``), else the newest ``last.ckpt`` below ``<log_dir>/<task_name>`` of a
+    run with the same ``name``; the resumed run writes into its own new folder.
+    """
+    value = cfg.get("ckpt_path")
+    if value in (None, ""):
+        return None
+    if str(value) != "last":
+        path = Path(str(value)).expanduser()
+        if not path.is_file():
+            raise RossConfigError(f"ckpt_path={value}: checkpoint file not found")
+        return str(path)
+    own = Path(cfg.paths.output_dir) / "checkpoints" / "last.ckpt"
+    if own.is_file():
+        return str(own)
+    root = Path(cfg.paths.log_dir) / str(cfg.task_name)
+    name = str(cfg.name)
+    found = [p for p in root.glob("**/checkpoints/last.ckpt") if p.parent.parent.name.endswith(f"_{name}")]
+    if not found:
+        raise RossConfigError(f"ckpt_path=last: no earlier run of {name!r} with checkpoints/last.ckpt below {root}")
+    return str(max(found, key=lambda p: p.stat().st_mtime))
+
+
+def best_checkpoint(trainer: L.Trainer) -> str | None:
+    """The best checkpoint by the monitored metric, else the last one saved, else None."""
+    for cb in trainer.callbacks:
+        if isinstance(cb, ModelCheckpoint):
+            for path in (cb.best_model_path, cb.last_model_path):
+                if path and Path(path).is_file():  # fast_dev_run names files it never writes
+                    return path
+    return None
+
+
+def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
+    """Train (and validate) as ``cfg`` says; returns ``(metrics, objects)`` (lightning-hydra-template style)."""
+    if cfg.get("seed") is not None:
+        L.seed_everything(cfg.seed, workers=True)
+    log.info("experiment %s: data <%s>, model <%s>", cfg.get("name"), cfg.data.get("_target_"), cfg.model.get("_target_"))
+    datamodule = instantiate(cfg.data)
+    net = instantiate(cfg.model)
+    task = build_task(cfg, net)
+    callbacks = instantiate_dict(cfg.get("callbacks"))
+    loggers = instantiate_dict(cfg.get("logger"))
+    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    for logger in loggers:
+        logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
+
+    resume = resolve_ckpt_path(cfg)
+    if cfg.get("train", True):
+        trainer.fit(task, datamodule=datamodule, ckpt_path=resume)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+
+    objects: dict[str, Any] = {"cfg": cfg, "datamodule": datamodule, "task": task, "trainer": trainer}
+    if cfg.get("validate", True):
+        # after fitting: the best checkpoint; with train=false: the given ckpt_path
+        ckpt = best_checkpoint(trainer) if cfg.get("train", True) else resume
+        if ckpt is None:
+            log.warning("no checkpoint was saved: validating the current weights")
+        trainer.validate(task, datamodule=datamodule, ckpt_path=ckpt)
+        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
+        objects["checkpoint"] = ckpt
+        if trainer.is_global_zero and "val" in task.confusion:
+            objects["results"] = save_evaluation(task, stage="val", cfg=cfg, split="val", checkpoint=ckpt,
+                                                 out_dir=cfg.paths.output_dir)
+    return metrics, objects
+
+
+def main(cfg: DictConfig) -> float | None:
+    """Hydra task function: train, then return ``cfg.optimized_metric`` for a sweeper."""
+    metrics, _ = train(cfg)
+    name = cfg.get("optimized_metric")
+    if not name:
+        return None
+    if name not in metrics:
+        raise RossConfigError(f"optimized_metric={name!r} was not logged; logged: {sorted(metrics)}")
+    return metrics[name]

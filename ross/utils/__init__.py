@@ -1,0 +1,1 @@
+"""Helpers shared by the training and evaluation entry points."""

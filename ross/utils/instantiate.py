@@ -1,0 +1,57 @@
+"""Building Lightning pieces from Hydra config nodes, and one-line errors at the entry points."""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import hydra
+from hydra.errors import InstantiationException
+from omegaconf import DictConfig
+
+from ross.errors import RossError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def instantiate(node: Any, **kwargs: Any) -> Any:
+    """``hydra.utils.instantiate``, re-raising a :class:`RossError` of the target as itself.
+
+    Hydra wraps every exception of a ``_target_`` in ``InstantiationException``; a user error
+    (bad path, bad value) should reach the entry point as the one-line ross error it is.
+    """
+    try:
+        return hydra.utils.instantiate(node, **kwargs)
+    except InstantiationException as e:
+        cause: BaseException | None = e
+        while cause is not None and not isinstance(cause, RossError):
+            cause = cause.__cause__ or cause.__context__
+        if cause is not None:
+            raise cause from None
+        raise
+
+
+def instantiate_dict(node: DictConfig | None) -> list[Any]:
+    """Instantiate every ``_target_`` entry of a mapping (callbacks, loggers); None -> ``[]``."""
+    if not node:
+        return []
+    return [instantiate(v) for v in node.values() if isinstance(v, DictConfig) and "_target_" in v]
+
+
+def exit_on_ross_error(prog: str) -> Callable[[F], F]:
+    """Decorator: a :class:`RossError` becomes ``<prog>: error: <message>`` on stderr and exit code 2."""
+
+    def wrap(fn: F) -> F:
+        @functools.wraps(fn)
+        def inner(*args: Any, **kwargs: Any) -> Any:
+            try:
+                return fn(*args, **kwargs)
+            except RossError as e:
+                print(f"{prog}: error: {e}", file=sys.stderr)
+                sys.exit(2)
+
+        return inner  # type: ignore[return-value]
+
+    return wrap

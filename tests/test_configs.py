@@ -1,0 +1,107 @@
+"""Every config composes: experiments with the right in_channels/num_classes, trainers, debug, sweep."""
+
+from __future__ import annotations
+
+import pytest
+from hydra.utils import instantiate
+
+from ross.config import CONF_DIR, compose
+
+EXPECTED = {
+    "ch1cls3": (1, ["ground", "bushes", "obstacles"]),
+    "ch3cls3": (3, ["ground", "bushes", "obstacles"]),
+    "ch1cls2_1": (1, ["ground", "obstacles+bushes"]),
+    "ch3cls2_1": (3, ["ground", "obstacles+bushes"]),
+    "ch1cls2_2": (1, ["ground+bushes", "obstacles"]),
+    "ch3cls2_2": (3, ["ground+bushes", "obstacles"]),
+}
+
+
+def test_the_six_experiment_files_exist() -> None:
+    assert {p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")} == set(EXPECTED)
+
+
+@pytest.mark.parametrize("config", ["train", "eval"])
+@pytest.mark.parametrize("experiment", sorted(EXPECTED))
+def test_experiment_composes(config: str, experiment: str) -> None:
+    extra = ["ckpt_path=x.ckpt"] if config == "eval" else []
+    cfg = compose(config, [f"experiment={experiment}", "data.root=/data", *extra])
+    in_ch, names = EXPECTED[experiment]
+    assert cfg.name == experiment
+    assert cfg.input.in_channels == in_ch == cfg.model.in_channels == cfg.input.frames
+    assert list(cfg.classes.names) == names
+    assert cfg.classes.num_classes == len(names) == cfg.model.num_classes
+    assert list(cfg.data.classes.names) == names and cfg.data.input.frames == in_ch
+
+
+def test_group_overrides_name_the_run() -> None:
+    cfg = compose("train", ["model=deeplabv3", "input=ch3", "classes=cls2_1", "data.root=/d"])
+    assert cfg.name == "ch3cls2_1" and cfg.model.in_channels == 3 and cfg.model.num_classes == 2
+
+
+def test_train_defaults() -> None:
+    cfg = compose("train", ["data.root=/d"])
+    assert cfg.model._target_ == "ross.models.deeplabv3" and cfg.model.backbone == "resnet50"
+    assert cfg.optimized_metric == "val/mIoU" and cfg.seed is not None
+    assert cfg.callbacks.model_checkpoint.monitor == "val/mIoU" and cfg.callbacks.model_checkpoint.save_last
+    assert cfg.logger.csv._target_.endswith("CSVLogger")
+    assert cfg.paths.data_dir.endswith("/data") and cfg.paths.root_dir == str(CONF_DIR.parent)
+
+
+@pytest.mark.parametrize("trainer", ["default", "cpu", "gpu", "ddp"], ids=lambda t: f"trainer-{t}")
+def test_trainer_configs_compose(trainer: str) -> None:
+    cfg = compose("train", [f"trainer={trainer}", "data.root=/d"])
+    assert cfg.trainer._target_ == "lightning.pytorch.trainer.Trainer"
+    if trainer == "ddp":
+        assert cfg.trainer.strategy == "ddp" and cfg.trainer.devices == 2 and cfg.trainer.strategy == "ddp"
+
+
+def test_cpu_trainer_instantiates(tmp_path) -> None:
+    cfg = compose("train", ["trainer=cpu", "data.root=/d", f"paths.output_dir={tmp_path}"])
+    trainer = instantiate(cfg.trainer, logger=False, enable_progress_bar=False)
+    assert trainer.max_steps == cfg.trainer.max_steps
+
+
+@pytest.mark.parametrize("debug", ["fast_dev_run", "overfit"])
+def test_debug_configs(debug: str) -> None:
+    cfg = compose("train", [f"debug={debug}", "data.root=/d"])
+    assert cfg.task_name == "debug" and cfg.trainer.accelerator == "cpu"
+    assert (cfg.trainer.get("fast_dev_run") is True) == (debug == "fast_dev_run")
+    assert (cfg.trainer.get("overfit_batches") == 1) == (debug == "overfit")
+
+
+@pytest.mark.parametrize("logger", ["csv", "tensorboard", "many_loggers", "none"])
+def test_logger_configs(logger: str) -> None:
+    cfg = compose("train", [f"logger={logger}", "data.root=/d"])
+    assert set(cfg.logger or {}) == {"csv": {"csv"}, "tensorboard": {"tensorboard"},
+                                     "many_loggers": {"csv", "tensorboard"}, "none": set()}[logger]
+
+
+@pytest.mark.parametrize("optimizer,scheduler", [("sgd", "poly"), ("adamw", "cosine"), ("sgd", "none")])
+def test_optimizer_and_scheduler_are_partials(optimizer: str, scheduler: str) -> None:
+    import torch
+
+    cfg = compose("train", [f"optimizer={optimizer}", f"scheduler={scheduler}", "data.root=/d"])
+    opt = instantiate(cfg.optimizer)(params=[torch.nn.Parameter(torch.zeros(1))])
+    if scheduler != "none":
+        sched = instantiate(cfg.scheduler)(opt, total_steps=10)
+        lr0 = opt.param_groups[0]["lr"]
+        for _ in range(10):
+            opt.step()
+            sched.step()
+        assert opt.param_groups[0]["lr"] < lr0 * 0.05
+    else:
+        assert not cfg.scheduler
+
+
+def test_optuna_sweep_config() -> None:
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    from ross.config import register_resolvers
+
+    register_resolvers()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = hydra_compose("train", ["hparams_search=optuna", "data.root=/d"], return_hydra_config=True)
+    assert cfg.optimized_metric == "val/mIoU"
+    assert cfg.hydra.sweeper.direction == "maximize" and "optimizer.lr" in cfg.hydra.sweeper.params

@@ -1,0 +1,163 @@
+"""Label generation core: voxel vote (ties, incremental == one-shot), projection onto the DESIGN
+grid through the extrinsics, projection rules, the real RELLIS-3D scan."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ross.datasets.labelgen.projection import ProjectionConfig, label_image, voxels_in_radar_frame
+from ross.datasets.labelgen.timing import Trajectory, deskew_to_world, radar_trajectory
+from ross.datasets.labelgen.voxels import VoxelVote, voxel_vote
+from ross.geometry import from_xyz_rpy, invert
+from ross.sensors import lidar as lidar_io
+from ross.sensors.lidar import LidarScan
+from ross.sensors.navtech import PolarScan
+
+T0 = 1_700_000_000_000_000
+
+
+def _scan(stamp_us: int = T0 + 125_000, azimuths: int = 64, bins: int = 200, res: float = 0.2) -> PolarScan:
+    az = np.mod(-2 * np.pi * np.arange(azimuths) / azimuths, 2 * np.pi)
+    times = stamp_us - 125_000 + np.arange(azimuths, dtype=np.int64) * (250_000 // azimuths)
+    return PolarScan(power=np.zeros((azimuths, bins), np.uint16), azimuth_rad=az, azimuth_time_us=times,
+                     resolution_m=res)
+
+
+def _static(T_world_lidar: np.ndarray) -> Trajectory:
+    return Trajectory(np.array([T0 - 10**6, T0 + 10**6]), np.stack([T_world_lidar, T_world_lidar]))
+
+
+def test_majority_ties_go_to_the_smallest_id():
+    # voxel A: grass(3) x2, bush(19) x2 -> tie -> 3; voxel B: tree(4) x3, grass x2 -> 4; void never votes
+    a = np.array([[0.05, 0.05, 0.05]] * 4 + [[0.01, 0.02, 0.03]] * 3)
+    b = np.array([[1.05, 0.05, 0.05]] * 5 + [[1.1, 0.1, 0.1]] * 4)
+    pts = np.concatenate([a, b])
+    lab = np.array([19, 3, 19, 3, 0, 0, 0] + [4, 3, 4, 3, 4] + [0, 0, 0, 0])
+    for vmap in (voxel_vote(pts, lab, 0.2), _incremental(pts, lab)):
+        got = {tuple(ijk): int(label) for ijk, label in zip(vmap.ijk.tolist(), vmap.label)}
+        assert got == {(0, 0, 0): 3, (5, 0, 0): 4}
+        sup = {tuple(ijk): int(s) for ijk, s in zip(vmap.ijk.tolist(), vmap.support)}
+        assert sup == {(0, 0, 0): 2, (5, 0, 0): 3}
+    # the order of the points does not matter
+    p = np.random.default_rng(1).permutation(len(lab))
+    assert {tuple(i): int(v) for i, v in zip(voxel_vote(pts[p], lab[p]).ijk.tolist(), voxel_vote(pts[p], lab[p]).label)} \
+        == {(0, 0, 0): 3, (5, 0, 0): 4}
+
+
+def _incremental(pts: np.ndarray, lab: np.ndarray):
+    acc = VoxelVote(0.2, capacity=1024)
+    for k in range(0, len(lab), 3):
+        acc.add(pts[k:k + 3], lab[k:k + 3])
+    return acc.vote()
+
+
+def test_incremental_vote_equals_one_shot_and_grows():
+    rng = np.random.default_rng(0)
+    n = 200_000
+    pts = rng.uniform(-40, 40, size=(n, 3)) * [1, 1, 0.05]
+    lab = rng.choice([1, 3, 4, 19], n)
+    one = voxel_vote(pts, lab, 0.2)
+    acc = VoxelVote(0.2, capacity=1024)  # forces several doublings
+    for k in range(0, n, 30_000):
+        acc.add(pts[k:k + 30_000], lab[k:k + 30_000])
+    inc = acc.vote()
+
+    def canon(m):
+        o = np.lexsort(m.ijk.T[::-1])
+        return m.ijk[o], m.label[o], m.support[o]
+
+    for x, y in zip(canon(one), canon(inc)):
+        np.testing.assert_array_equal(x, y)
+    # against a brute-force reference on a subset of voxels
+    ijk = np.floor(pts / 0.2).astype(np.int64)
+    ref_ijk, ref_lab, _ = canon(one)
+    sel = rng.choice(len(ref_ijk), 50, replace=False)
+    for s in sel:
+        members = np.all(ijk == ref_ijk[s], axis=1)
+        ids, counts = np.unique(lab[members], return_counts=True)
+        assert ref_lab[s] == ids[np.argmax(counts)]  # np.unique sorts ids: argmax -> smallest on ties
+
+
+def test_one_voxel_lands_on_the_design_pixel_through_the_extrinsics():
+    size, res = 64, 0.5
+    c = (size - 1) / 2
+    i, j = 20, 40
+    p_radar = np.array([(c - i) * res, (c - j) * res, -0.5])  # DESIGN: x = (c - i) res, y = (c - j) res
+    T_radar_lidar = from_xyz_rpy(0.3, -0.1, -0.4, 0.0, 0.0, np.pi / 2)
+    T_world_lidar = from_xyz_rpy(100.0, 50.0, 3.0, 0.0, 0.0, 0.3)
+    # the world point that the radar sees at p_radar: p_w = T_world_lidar inv(T_radar_lidar) p_r
+    p_world = (T_world_lidar @ invert(T_radar_lidar) @ np.r_[p_radar, 1.0])[:3]
+    # voxel centres sit on a 0.2 m lattice: place the point at its voxel's centre
+    p_world = (np.floor(p_world / 0.2) + 0.5) * 0.2
+    vmap = voxel_vote(p_world[None], np.array([4]), 0.2)
+    traj = radar_trajectory(_static(T_world_lidar), T_radar_lidar)
+    pts, lab = voxels_in_radar_frame(vmap, _scan(), traj, size, res, per_azimuth_pose=True)
+    assert lab.tolist() == [4]
+    np.testing.assert_allclose(pts[0], (invert(traj.at(T0)[0]) @ np.r_[p_world, 1])[:3], atol=1e-4)
+    for rule in ("majority", "highest", "beam", "beam_highest"):
+        label, valid = label_image(pts, lab, size, res, ProjectionConfig(rule=rule, beam_deg=(-30, 30)), 40.0)
+        assert valid.sum() == 1 and valid[i, j], rule
+        assert label[i, j] == 4 and label.sum() == 4
+    # dilation grows valid with the nearest label
+    label, valid = label_image(pts, lab, size, res, ProjectionConfig(valid_dilation_px=1), 40.0)
+    assert valid.sum() == 5 and np.all(label[valid] == 4)
+
+
+def test_rules_choose_differently_in_one_column():
+    # one pixel column: grass at the ground, a bush voxel, and canopy (tree) high above the beam
+    size, res = 16, 0.5
+    x, y = 3.25, 0.25  # the centre of pixel (1, 7)
+    pts = np.array([[x, y, -0.8], [x, y, -0.6], [x, y, -0.6], [x, y, 0.2], [x, y, 3.0]], np.float32)
+    lab = np.array([3, 3, 3, 19, 4], np.uint8)
+    out = {}
+    for rule in ("majority", "highest", "beam", "beam_highest"):
+        label, valid = label_image(pts, lab, size, res, ProjectionConfig(rule=rule, beam_deg=(-30, 5)), None)
+        assert valid.sum() == 1
+        out[rule] = int(label[valid][0])
+    assert out == {"majority": 3, "highest": 4, "beam": 3, "beam_highest": 19}
+
+
+def test_deskew_moves_each_point_with_its_own_time():
+    # lidar moving +x at 10 m/s; a point seen at offset 50 ms must move 0.5 m in the world
+    t = np.array([T0, T0 + 100_000])
+    poses = np.stack([np.eye(4), from_xyz_rpy(1.0, 0, 0, 0, 0, 0)])
+    traj = Trajectory(t, poses)
+    scan = LidarScan(stamp_us=T0, points=np.array([[2.0, 0, 0, 0], [2.0, 0, 0, 0]], np.float32),
+                     time_offset_us=np.array([0, 50_000], np.int32))
+    world = deskew_to_world(scan, traj)
+    np.testing.assert_allclose(world[:, 0], [2.0, 2.5], atol=1e-6)
+
+
+def test_real_rellis_scan_projects_with_its_classes_where_its_points_are(realdata):
+    folder = realdata / "rellis3d"
+    if not (folder / "000104.bin").is_file():
+        pytest.skip("RELLIS-3D sample absent")
+    pts = lidar_io.read_bin(folder / "000104.bin")
+    lab = lidar_io.read_label(folder / "000104.label", num_points=len(pts))
+    keep = np.any(pts[:, :3] != 0, axis=1) & (lab != 0)
+    xyz, lab = pts[keep, :3].astype(np.float64), lab[keep]
+    vmap = voxel_vote(xyz, lab, 0.2)
+    size, res = 200, 0.4  # even size: pixel edges on multiples of 0.4 m, so each 0.2 m voxel nests in one pixel
+    traj = radar_trajectory(_static(np.eye(4)), np.eye(4))
+    vp, vl = voxels_in_radar_frame(vmap, _scan(bins=400), traj, size, res, per_azimuth_pose=False)
+    cfg = ProjectionConfig(rule="majority", height_band_m=(-10.0, 10.0))
+    label, valid = label_image(vp, vl, size, res, cfg, None)
+    # per pixel, the classes of the points in its column
+    from ross.sensors.navtech import xy_to_pixel
+
+    r, c = xy_to_pixel(xyz[:, 0], xyz[:, 1], size, res)
+    inside = (r >= 0) & (r < size) & (c >= 0) & (c < size)
+    pix = r[inside] * size + c[inside]
+    has_points = np.zeros(size * size, bool)
+    has_points[pix] = True
+    assert valid.sum() > 1000
+    assert np.array_equal(valid.ravel(), has_points)  # valid exactly where points are
+    pairs = set((pix * 256 + lab[inside]).tolist())
+    lab_flat = label.ravel()
+    idx = np.flatnonzero(valid.ravel())
+    assert all(int(p * 256 + lab_flat[p]) in pairs for p in idx)  # each label is one of its points' classes
+    # the scan's main classes all appear
+    ids, counts = np.unique(lab[inside], return_counts=True)
+    main = set(ids[counts > 0.05 * counts.sum()].tolist())
+    assert main and main <= set(np.unique(label[valid]).tolist())

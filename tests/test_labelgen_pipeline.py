@@ -1,0 +1,279 @@
+"""Label generation end to end on tiny synthetic sequences: HDF5 output per DESIGN §4, fidelity,
+fresh/stale files, a killed run resuming, a bag giving the folder's labels, `ross labels`, the
+data config, and one clear error (nothing half-written) for each kind of bad input."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from ross.datasets.h5format import validate_sequence_file
+from ross.datasets.labelgen import ensure_dataset
+from ross.datasets.labelgen import pipeline as P
+from ross.datasets.labelgen.config import compose_labels, resolve_labels_config
+from ross.datasets.labelgen.dataset import generate_labels
+from ross.datasets.labelgen.synthetic import write_synthetic_sequence
+from ross.datasets.sources.twin import TwinRecording
+from ross.errors import RossConfigError, RossDataError, RossError
+from ross.sensors.sequence_folder import write_yaml
+
+
+@pytest.fixture(scope="module")
+def raw(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("raw")
+    write_synthetic_sequence(root / "seq_a", radar_scans=5, seed=0)
+    write_synthetic_sequence(root / "seq_b", radar_scans=4, seed=1, speed_mps=3.0)
+    write_yaml(root / "splits.yaml", {"train": ["seq_a"], "val": ["seq_b"]})
+    return root
+
+
+def _cfg(raw: Path, out: Path, **extra) -> dict:
+    node = {"raw_dir": str(raw), "out_dir": str(out), "workers": 1, "progress": False}
+    node.update(extra)
+    return resolve_labels_config(node)
+
+
+def _listing(out: Path) -> list[str]:
+    return sorted(p.name for p in out.iterdir() if p.name != ".labels.lock") if out.exists() else []
+
+
+def test_end_to_end_files_follow_design_and_match_truth(raw, tmp_path):
+    out, summary = generate_labels(_cfg(raw, tmp_path / "h5"))
+    assert summary["built"] == ["seq_a", "seq_b"]
+    assert yaml.safe_load((out / "splits.yaml").read_text()) == {"train": ["seq_a"], "val": ["seq_b"]}
+    for name, n in (("seq_a", 5), ("seq_b", 4)):
+        info = validate_sequence_file(out / f"{name}.h5")
+        assert info.num_scans == n and info.size_px == 64 and info.resolution_m == 0.5 and info.has_truth
+        with h5py.File(out / f"{name}.h5") as f:
+            assert f["radar"].chunks == (1, 64, 64)
+            assert f["radar"][:].max() > 0
+            assert np.all(np.diff(f["timestamp"][:]) > 0)
+            valid, label = f["valid"][:], f["label"][:]
+            assert valid.mean() > 0.5 and np.all(label[~valid] == 0) and np.all(label[valid] != 0)
+            # /pose = T_world_radar at the scan's reference time (truth poses_radar; nominal = true calib here)
+            rec = TwinRecording(raw / name)
+            t, T = rec.truth_poses("radar")
+            from ross.geometry import interpolate_poses
+
+            np.testing.assert_allclose(f["pose"][:], interpolate_poses(t, T, f["timestamp"][:]), atol=1e-6)
+            assert json.loads(f.attrs["config"])["hash"]
+    report = json.loads((out / "labels_report.json").read_text())
+    assert report["overall_cls3"]["agreement"] >= 0.97
+    assert (out / "labels_overlay.png").is_file()
+
+
+def test_fresh_files_are_skipped_and_stale_ones_rebuilt(raw, tmp_path):
+    out = tmp_path / "h5"
+    generate_labels(_cfg(raw, out))
+    mtimes = {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")}
+    _, summary = generate_labels(_cfg(raw, out))
+    assert summary["built"] == [] and summary["skipped_fresh"] == ["seq_a", "seq_b"]
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.h5")} == mtimes
+    _, summary = generate_labels(_cfg(raw, out, projection="majority"))  # another config: stale
+    assert summary["built"] == ["seq_a", "seq_b"]
+    _, summary = generate_labels(_cfg(raw, out, projection="majority", workers=4))  # not hashed
+    assert summary["built"] == []
+
+
+def test_a_killed_run_leaves_nothing_half_written_and_resumes(raw, tmp_path, monkeypatch):
+    out = tmp_path / "h5"
+    calls = {"n": 0}
+    real = P.label_image
+
+    def dying(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 7:  # during the second sequence
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(P, "label_image", dying)
+    with pytest.raises(KeyboardInterrupt):
+        generate_labels(_cfg(raw, out))
+    assert _listing(out) == ["seq_a.h5"]  # seq_b's temporary file is gone, no splits yet
+    validate_sequence_file(out / "seq_a.h5")
+    # a leftover temporary file of a hard kill (SIGKILL) is cleaned up too
+    (out / ".seq_b.h5.99999.tmp").write_bytes(b"partial")
+    monkeypatch.setattr(P, "label_image", real)
+    _, summary = generate_labels(_cfg(raw, out))
+    assert summary["skipped_fresh"] == ["seq_a"] and summary["built"] == ["seq_b"]
+    assert _listing(out) == ["labels_overlay.png", "labels_report.json", "seq_a.h5", "seq_b.h5", "splits.yaml"]
+
+
+def test_a_bag_of_a_sequence_gives_the_folders_labels(raw, tmp_path):
+    rosbag = pytest.importorskip("ross.sensors.rosbag")
+    bags = tmp_path / "bags"
+    rosbag.write_sequence_bag(raw / "seq_a", bags / "seq_a")
+    folder_out, _ = generate_labels(_cfg(raw, tmp_path / "from_folder", sequences=["seq_a"]))
+    # the bag has no truth: give the grid and the folder's trajectory (KITTI + times)
+    rec = TwinRecording(raw / "seq_a")
+    t, T = rec.truth_poses("lidar")
+    from ross.sensors.poses import write_kitti_poses
+
+    write_kitti_poses(tmp_path / "seq_a.kitti", T)
+    np.savetxt(tmp_path / "seq_a.times", t / 1e6, fmt="%.6f")
+    cfg = _cfg(bags, tmp_path / "from_bag", source="rosbag", grid={"size_px": 64, "resolution_m": 0.5},
+               odometry={"kind": "poses_file", "path": str(tmp_path / "{sequence}.kitti"),
+                         "times": str(tmp_path / "{sequence}.times")})
+    bag_out, _ = generate_labels(cfg)
+    with h5py.File(folder_out / "seq_a.h5") as a, h5py.File(bag_out / "seq_a.h5") as b:
+        assert "truth" not in b
+        for key in ("timestamp", "label", "valid", "radar"):
+            np.testing.assert_array_equal(a[key][:], b[key][:], err_msg=key)
+        np.testing.assert_allclose(a["pose"][:], b["pose"][:], atol=1e-5)
+
+
+def test_a_bag_without_the_topics_asked_for(raw, tmp_path):
+    rosbag = pytest.importorskip("ross.sensors.rosbag")
+    bags = tmp_path / "bags"
+    rosbag.write_sequence_bag(raw / "seq_a", bags / "seq_a")
+    cfg = _cfg(bags, tmp_path / "out", source={"kind": "rosbag", "topics": {"lidar": "/os1/points"}},
+               grid={"size_px": 64, "resolution_m": 0.5})
+    with pytest.raises(RossDataError, match="lacks the topics asked for: lidar=/os1/points"):
+        generate_labels(cfg)
+    assert _listing(tmp_path / "out") == []
+
+
+class _Broken(TwinRecording):
+    """A twin recording with one defect injected into its scans."""
+
+    defect = ""
+
+    def lidar_scans(self):
+        for k, scan in enumerate(super().lidar_scans()):
+            if k == 2 and self.defect == "empty_lidar":
+                scan.points, scan.time_offset_us, scan.labels = scan.points[:0], scan.time_offset_us[:0], scan.labels[:0]
+            if k == 2 and self.defect == "nan":
+                scan.points = scan.points.copy()
+                scan.points[5, 0] = np.nan
+            yield scan
+
+    def radar_scans(self):
+        for k, scan in enumerate(super().radar_scans()):
+            if self.defect == "late_radar":
+                scan.azimuth_time_us = scan.azimuth_time_us + 3_600_000_000
+            if k == 2 and self.defect == "azimuths":
+                scan = copy.copy(scan)
+                scan.power, scan.azimuth_rad = scan.power[:-3], scan.azimuth_rad[:-3]
+                scan.azimuth_time_us = scan.azimuth_time_us[:-3]
+            if k == 1 and self.defect == "empty_radar":
+                scan = copy.copy(scan)
+                scan.power = scan.power[:, :0]
+            yield scan
+
+
+@pytest.mark.parametrize("defect, message", [
+    ("empty_lidar", "empty scan"),
+    ("nan", "NaN/inf coordinates"),
+    ("late_radar", "lidar and radar times do not overlap"),
+    ("azimuths", "azimuth count of a sequence must not change"),
+    ("empty_radar", "empty scan"),
+])
+def test_bad_scans_give_one_clear_error_and_no_file(raw, tmp_path, defect, message):
+    rec = _Broken(raw / "seq_a")
+    rec.defect = defect
+    out = tmp_path / "seq_a.h5"
+    with pytest.raises(RossDataError, match=message):
+        P.process_sequence(rec, _cfg(raw, tmp_path), out)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_nan_points_can_be_dropped_on_request(raw, tmp_path):
+    rec = _Broken(raw / "seq_a")
+    rec.defect = "nan"
+    cfg = _cfg(raw, tmp_path)
+    cfg["accumulate"]["drop_nonfinite"] = True
+    stats = P.process_sequence(rec, cfg, tmp_path / "seq_a.h5")
+    assert stats.scans == 5
+
+
+def test_an_extrinsic_that_is_not_rigid(raw, tmp_path):
+    import shutil
+
+    bad = tmp_path / "raw"
+    shutil.copytree(raw / "seq_a", bad / "seq_a")
+    calib = yaml.safe_load((bad / "seq_a" / "calib.yaml").read_text())
+    calib["T_radar_lidar"][0][0] = 1.3  # scaled: not a rotation
+    write_yaml(bad / "seq_a" / "calib.yaml", calib)
+    with pytest.raises(RossDataError, match="T_radar_lidar is not a rigid transform"):
+        generate_labels(_cfg(bad, tmp_path / "out"))
+    assert _listing(tmp_path / "out") == []
+
+
+def test_odometry_that_does_not_overlap_the_lidar(raw, tmp_path):
+    rec = TwinRecording(raw / "seq_a")
+    t, T = rec.truth_poses("lidar")
+    from ross.sensors.poses import write_stamped_poses
+
+    write_stamped_poses(tmp_path / "late.txt", t + 3_600_000_000, T)
+    cfg = _cfg(raw, tmp_path / "out", sequences=["seq_a"],
+               odometry={"kind": "poses_file", "format": "stamped", "path": str(tmp_path / "late.txt")})
+    with pytest.raises(RossDataError, match="no lidar sweep lies within the odometry's time span"):
+        generate_labels(cfg)
+    assert _listing(tmp_path / "out") == []
+
+
+def test_window_mode_and_motion_compensation_run(raw, tmp_path):
+    cfg = _cfg(raw, tmp_path / "w", sequences=["seq_a"], accumulate={"window_s": 0.5},
+               radar={"motion_compensation": False})
+    out, summary = generate_labels(cfg)
+    assert summary["sequences"]["seq_a"]["scans"] == 5
+    report = json.loads((out / "labels_report.json").read_text())
+    assert report["overall_cls3"]["agreement"] >= 0.95
+
+
+def test_ross_labels_command_and_bad_overrides(raw, tmp_path, capsys):
+    from ross.cli import main
+
+    rc = main(["labels", "source=twin", f"raw_dir={raw}", f"out_dir={tmp_path / 'cli'}", "odometry=truth",
+               "lidar_labels=file", "projection=beam_highest", "workers=1", "progress=false"])
+    assert rc == 0 and (tmp_path / "cli" / "seq_b.h5").is_file()
+    assert "cls3 agreement" in capsys.readouterr().out
+    assert main(["labels", f"raw_dir={tmp_path / 'nowhere'}", f"out_dir={tmp_path / 'x'}"]) == 2
+    assert "raw data folder not found" in capsys.readouterr().err
+    with pytest.raises(RossConfigError, match="nonsense"):
+        compose_labels(["projection=nonsense"])
+    assert main(["labels", "source=bogus", f"raw_dir={raw}", f"out_dir={tmp_path / 'x'}"]) == 2
+    assert "bogus" in capsys.readouterr().err
+    with pytest.raises(RossConfigError, match="projection.rule"):
+        P.ProjectionConfig.from_config({"rule": "nonsense"})
+
+
+def test_ensure_dataset_with_the_twin_data_config(raw, tmp_path, monkeypatch):
+    from ross.config import compose
+
+    cfg = compose("train", ["data=twin", f"paths.data_dir={tmp_path}"])
+    from omegaconf import OmegaConf
+
+    data = OmegaConf.to_container(cfg.data, resolve=True)
+    assert data["root"] == f"{tmp_path}/twin/default/h5"
+    assert data["generate"]["raw_dir"] == f"{tmp_path}/twin/default/raw"
+    # a raw folder that is already complete is used as is (no twin run); labels come next
+    import shutil
+
+    shutil.copytree(raw, data["generate"]["raw_dir"])
+    called = []
+    monkeypatch.setattr("ross.sim.generate", lambda *a, **k: called.append(a), raising=False)
+    node = dict(data["generate"], workers=1, progress=False)
+    assert ensure_dataset(node) == Path(data["root"])
+    assert not called and (Path(data["root"]) / "seq_a.h5").is_file()
+    # an incomplete raw folder asks the twin for it
+    (Path(data["generate"]["raw_dir"]) / "seq_b" / "meta.yaml").unlink()
+
+    def fake_generate(out_dir, preset, seed, overrides):
+        called.append((preset, seed))
+        write_synthetic_sequence(Path(out_dir) / "seq_b_new", radar_scans=2)
+        (Path(out_dir) / "seq_b" / "meta.yaml").write_text((Path(out_dir) / "seq_a" / "meta.yaml").read_text())
+
+    monkeypatch.setattr("ross.sim.generate", fake_generate)
+    ensure_dataset(node)
+    assert called == [("default", 0)]
+
+
+def test_errors_are_ross_errors():
+    assert issubclass(RossDataError, RossError)

@@ -1,0 +1,296 @@
+"""Digital twin (ross.sim): formats, determinism, geometry truth, IMU, radar class statistics."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ross.errors import RossError
+from ross.geometry import interpolate_poses, invert
+from ross.sensors.navtech import PolarToCartesian, encode_polar_png, read_polar_png, xy_to_pixel
+from ross.sensors.sequence_folder import SequenceFolder
+from ross.sim.generate import generate, load_config
+from ross.sim.sequence import build_sequence_world
+from ross.taxonomy import BUSHES, GROUND, NAME_TO_ID, OBSTACLES, RELLIS_IDS
+
+TINY = ["sequences.radar_scans=[2,2]", "sequences.train=1", "world.margin_m=30", "progress=false"]
+
+
+@pytest.fixture(scope="session")
+def quick(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("twin_quick")
+    generate(out, preset="quick", seed=0, overrides=["progress=false"])
+    return out
+
+
+def _poses_at(t_pose: np.ndarray, T: np.ndarray, t_us: np.ndarray) -> np.ndarray:
+    """Poses at many repeated times (one interpolation per distinct time)."""
+    u, inv = np.unique(t_us, return_inverse=True)
+    return interpolate_poses(t_pose, T, u)[inv]
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha1(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_same_seed_same_bytes_any_workers(tmp_path):
+    a = generate(tmp_path / "a", preset="quick", seed=5, overrides=TINY + ["workers=1"])
+    b = generate(tmp_path / "b", preset="quick", seed=5, overrides=TINY + ["workers=2"])
+    da, db = _digest(tmp_path / "a"), _digest(tmp_path / "b")
+    assert len(a) == len(b) == 2 and da == db and len(da) > 20
+    c = generate(tmp_path / "c", preset="quick", seed=6, overrides=TINY)
+    dc = _digest(tmp_path / "c")
+    assert dc["seq_00/imu.csv"] != da["seq_00/imu.csv"]
+
+
+def test_layout_and_round_trips(quick):
+    splits = yaml.safe_load((quick / "splits.yaml").read_text())
+    assert splits == {"train": ["seq_00"], "val": ["seq_01"]}
+    seq = SequenceFolder(quick / "seq_00")
+    assert {"preset", "seed", "config", "version", "truth_grid"} <= set(seq.meta)
+    assert seq.meta["preset"] == "quick" and seq.meta["truth_grid"] == {"size_px": 64, "resolution_m": 0.5}
+    assert len(seq.radar_stamps_us) == 8 and len(seq.lidar_stamps_us) >= 20
+    r = seq.calib.radar
+    scan = seq.read_radar(int(seq.radar_stamps_us[0]))
+    assert scan.power.dtype == np.uint16 and scan.power.shape == (r["azimuths"], r["bins"]) == (400, scan.num_bins)
+    assert scan.stamp_us == seq.radar_stamps_us[0]
+    assert np.all(np.diff(scan.azimuth_time_us) > 0) and np.all(np.diff(scan.encoder) > 0)  # clockwise counts
+    gaps = np.diff(scan.encoder)
+    assert gaps.min() < 14 < gaps.max()  # measured, jittered encoder angles
+    again = read_polar_png(quick / "seq_00" / "radar" / f"{scan.stamp_us}.png", resolution_m=r["resolution_m"])
+    assert np.array_equal(encode_polar_png(again), encode_polar_png(scan))
+    assert scan.max_range_m >= 64 * 0.5 / 2 * np.sqrt(2)
+    lid = seq.read_lidar(int(seq.lidar_stamps_us[0]))
+    assert lid.points.shape == (128 * 1024, 4) and lid.points.dtype == np.float32
+    assert lid.time_offset_us.dtype == np.int32 and 0 == lid.time_offset_us.min() and lid.time_offset_us.max() < 100000
+    ret = lid.returns()
+    assert 0.2 < ret.mean() < 0.95
+    assert np.all(lid.points[~ret] == 0) and np.all(lid.labels[~ret] == 0)
+    assert set(np.unique(lid.labels).tolist()) <= set(RELLIS_IDS)
+    rng_m = np.linalg.norm(lid.points[ret, :3], axis=1)
+    assert rng_m.min() >= 0.29 and rng_m.max() <= 120.1
+    imu = seq.read_imu()
+    assert np.all(np.diff(imu.t_us) == 5000) and imu.gyro.shape == imu.accel.shape == (len(imu.t_us), 3)
+    for sensor in ("radar", "lidar", "imu", "base"):
+        t, T = seq.truth_poses(sensor)
+        assert np.array_equal(t, imu.t_us) and T.shape == (len(t), 4, 4)
+        assert t[0] <= scan.azimuth_time_us[0] and t[-1] >= lid.stamp_us + int(lid.time_offset_us.max())
+    lab = seq.read_truth_radar_label(scan.stamp_us)
+    assert lab.shape == (64, 64) and lab.dtype == np.uint8 and set(np.unique(lab).tolist()) <= set(RELLIS_IDS)
+    # calibration: nominal = truth + a small error; LIDAR above and behind the RADAR
+    Tt, Tn = seq.truth_calib.T_radar_lidar, seq.calib.T_radar_lidar
+    assert 0.3 <= Tt[2, 3] <= 0.5 and -0.5 <= Tt[0, 3] <= -0.2
+    d = invert(Tt) @ Tn
+    assert 0 < np.linalg.norm(d[:3, 3]) < 0.06 and np.degrees(np.arccos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1, 1))) < 1.2
+    # truth poses: T_world_lidar = T_world_radar @ T_radar_lidar at every time
+    _, Tr = seq.truth_poses("radar")
+    _, Tl = seq.truth_poses("lidar")
+    assert np.allclose(Tr @ Tt, Tl, atol=1e-6)
+
+
+def test_ground_points_lie_on_terrain(quick):
+    cfg = load_config(["preset=quick", f"out_dir={quick}"])
+    world, _, _, _ = build_sequence_world(cfg, 0, 0)
+    seq = SequenceFolder(quick / "seq_00")
+    t_pose, T_wl = seq.truth_poses("lidar")
+    ground_ids = [NAME_TO_ID[n] for n in GROUND]
+    for stamp in seq.lidar_stamps_us[::7]:
+        lid = seq.read_lidar(int(stamp))
+        m = np.isin(lid.labels, ground_ids) & lid.returns()
+        assert m.sum() > 10000
+        T = _poses_at(t_pose, T_wl, lid.stamp_us + lid.time_offset_us[m].astype(np.int64))
+        p = np.einsum("nij,nj->ni", T[:, :3, :3], lid.points[m, :3].astype(float)) + T[:, :3, 3]
+        dz = p[:, 2] - world.terrain.height_at(p[:, 0], p[:, 1])
+        assert np.percentile(np.abs(dz), 99) < 0.1, np.percentile(np.abs(dz), [50, 99])
+        assert np.all(np.isin(world.terrain.material_at(p[:, 0], p[:, 1]), ground_ids))
+
+
+def test_imu_integration_follows_truth(quick):
+    seq = SequenceFolder(quick / "seq_01")
+    imu = seq.read_imu()
+    t_us, T = seq.truth_poses("imu")
+    t = (t_us - t_us[0]) * 1e-6
+    k0, n = 20, 200  # 1 s at 200 Hz
+    dt = np.diff(t)
+    v = (T[k0 + 1, :3, 3] - T[k0 - 1, :3, 3]) / (t[k0 + 1] - t[k0 - 1])
+    R, p = T[k0, :3, :3].copy(), T[k0, :3, 3].copy()
+    from scipy.spatial.transform import Rotation
+
+    g = np.array([0.0, 0.0, -9.81])
+    for k in range(k0, k0 + n):
+        a = R @ imu.accel[k] + g
+        p = p + v * dt[k] + 0.5 * a * dt[k] ** 2
+        v = v + a * dt[k]
+        R = R @ Rotation.from_rotvec(0.5 * (imu.gyro[k] + imu.gyro[k + 1]) * dt[k]).as_matrix()
+    err_p = np.linalg.norm(p - T[k0 + n, :3, 3])
+    err_r = np.degrees(np.linalg.norm(Rotation.from_matrix(R.T @ T[k0 + n, :3, :3]).as_rotvec()))
+    travelled = np.linalg.norm(T[k0 + n, :3, 3] - T[k0, :3, 3])
+    assert travelled > 0.8  # it moved
+    assert err_p < 0.15 and err_r < 0.5, (err_p, err_r)
+
+
+def _class_values(quick: Path) -> dict[str, np.ndarray]:
+    """Cartesian radar values per merged class on covered pixels (lidar sees them, truth known)."""
+    groups = {"ground": GROUND, "bushes": BUSHES, "obstacles": OBSTACLES}
+    grp = np.full(256, -1)
+    for gi, names in enumerate(groups.values()):
+        for n in names:
+            grp[NAME_TO_ID[n]] = gi
+    vals: dict[str, list] = {k: [] for k in groups}
+    for name in ("seq_00", "seq_01"):
+        seq = SequenceFolder(quick / name)
+        size, res = seq.meta["truth_grid"]["size_px"], seq.meta["truth_grid"]["resolution_m"]
+        p2c = PolarToCartesian(size, res)
+        t_pose, T_wr = seq.truth_poses("radar")
+        _, T_wl = seq.truth_poses("lidar")
+        world_pts = []
+        for stamp in seq.lidar_stamps_us[::2]:  # 5 Hz of sweeps: the same coverage, half the work
+            lid = seq.read_lidar(int(stamp), with_labels=False)
+            m = lid.returns()
+            T = _poses_at(t_pose, T_wl, lid.stamp_us + lid.time_offset_us[m].astype(np.int64))
+            world_pts.append(np.einsum("nij,nj->ni", T[:, :3, :3], lid.points[m, :3].astype(float)) + T[:, :3, 3])
+        world_pts = np.concatenate(world_pts)
+        for stamp in seq.radar_stamps_us:
+            scan = seq.read_radar(int(stamp))
+            img = p2c(scan)
+            lab = seq.read_truth_radar_label(int(stamp))
+            Tr = interpolate_poses(t_pose, T_wr, [int(stamp)])[0]
+            q = (world_pts - Tr[:3, 3]) @ Tr[:3, :3]
+            row, col = xy_to_pixel(q[:, 0], q[:, 1], size, res)
+            ok = (row >= 0) & (row < size) & (col >= 0) & (col < size)
+            covered = np.zeros((size, size), bool)
+            covered[row[ok], col[ok]] = True
+            g = grp[lab]
+            for gi, k in enumerate(groups):
+                vals[k].append(img[covered & (g == gi)])
+    return {k: np.concatenate(v).astype(float) for k, v in vals.items()}
+
+
+def _best_balanced_accuracy(a: np.ndarray, b: np.ndarray) -> float:
+    th = np.arange(0, 65536, 250)
+    fa = np.searchsorted(np.sort(a), th) / len(a)
+    fb = np.searchsorted(np.sort(b), th) / len(b)
+    acc = (fa + 1 - fb) / 2
+    return float(np.max(np.maximum(acc, 1 - acc)))
+
+
+def test_radar_class_statistics_reproduce_fig5(quick):
+    v = _class_values(quick)
+    assert all(len(x) > 300 for x in v.values()), {k: len(x) for k, x in v.items()}
+    edges = np.arange(0, 65536 + 2000, 2000)
+    hist = {k: np.histogram(x, edges)[0] / len(x) for k, x in v.items()}
+    for k, x in v.items():  # most values of every class lie in 10000-30000
+        assert np.mean((x >= 10000) & (x <= 30000)) >= 0.6, k
+    assert np.minimum(hist["ground"], hist["bushes"]).sum() >= 0.5  # ground and bushes overlap strongly
+    o = v["obstacles"]
+    q25, q75 = np.percentile(o, [25, 75])
+    assert q75 - q25 >= 6000  # obstacles spread over the range ...
+    inside = o[(o >= 10000) & (o <= 30000)]
+    assert np.histogram(inside, np.arange(10000, 30001, 2000))[0].max() / len(inside) <= 0.25  # ... roughly evenly
+    for a, b in (("ground", "bushes"), ("ground", "obstacles"), ("bushes", "obstacles")):
+        assert _best_balanced_accuracy(v[a], v[b]) <= 0.8, (a, b)  # no single threshold separates them
+
+
+def test_bad_inputs_each_one_clear_error(tmp_path):
+    with pytest.raises(RossError, match="unknown preset"):
+        load_config(["preset=nope", f"out_dir={tmp_path}"])
+    with pytest.raises(RossError, match="size_px"):
+        load_config(["preset=quick", f"out_dir={tmp_path}", "truth_grid.size_px=0"])
+    with pytest.raises(RossError, match=r"radar_scans\[0\]"):
+        load_config(["preset=quick", f"out_dir={tmp_path}", "sequences.radar_scans=[-3,2]"])
+    with pytest.raises(RossError, match="out_dir"):
+        load_config(["preset=quick"])
+    bad = tmp_path / "traj.txt"
+    bad.write_text("1 2 3\n4 5 6\n")
+    with pytest.raises(RossError, match="traj.txt"):
+        load_config(["preset=quick", f"out_dir={tmp_path}", f"trajectory.file={bad}"])
+
+
+def test_resume_refuse_and_overwrite(tmp_path):
+    out = tmp_path / "out"
+    generate(out, preset="quick", seed=1, overrides=TINY)
+    done = out / "seq_01" / "meta.yaml"
+    mtime = done.stat().st_mtime_ns
+    (out / "seq_00" / "meta.yaml").unlink()  # a killed run: seq_00 incomplete
+    (out / "seq_00" / "imu.csv").write_text("garbage")
+    generate(out, preset="quick", seed=1, overrides=TINY)
+    assert (out / "seq_00" / "meta.yaml").is_file() and done.stat().st_mtime_ns == mtime
+    SequenceFolder(out / "seq_00").read_imu()
+    with pytest.raises(RossError, match="different configuration"):
+        generate(out, preset="quick", seed=2, overrides=TINY)
+    generate(out, preset="quick", seed=2, overrides=TINY + ["overwrite=true"])
+    assert SequenceFolder(out / "seq_01").meta["seed"] == 2
+
+
+def test_replay_real_warthog_trajectory(tmp_path, realdata):
+    path = realdata / "utias_warthog_offroad_radar_odom" / "grassy_t2.txt"
+    out = generate(tmp_path / "r", preset="quick", seed=0,
+                   overrides=["sequences.radar_scans=[12]", "sequences.train=1", f"trajectory.file={path}",
+                              "progress=false", "lidar.columns=512"])
+    seq = SequenceFolder(out[0])
+    t, T = seq.truth_poses("base")
+    from ross.sensors.poses import read_stamped_poses
+
+    ft, fp = read_stamped_poses(path)
+    rel = (ft - ft[0]) * 1e-6
+    sel = rel <= (t[-1] - t[0]) * 1e-6
+    mine = T[:, :2, 3]
+    ref = fp[sel, :2, 3] - fp[0, :2, 3]
+    at = np.column_stack([np.interp(rel[sel], (t - t[0]) * 1e-6, mine[:, k]) for k in range(2)])
+    assert np.max(np.linalg.norm(at - ref, axis=1)) < 0.3
+    assert np.all(np.abs(np.linalg.det(T[:, :3, :3]) - 1) < 1e-6)
+
+
+def test_calib_scene_reflectors_stand_out(tmp_path):
+    out = generate(tmp_path / "c", preset="calib", seed=0,
+                   overrides=["sequences.radar_scans=[2]", "progress=false"])
+    seq = SequenceFolder(out[0])
+    cfg = load_config(["preset=calib", f"out_dir={tmp_path / 'c'}", "sequences.radar_scans=[2]"])
+    world, _, _, _ = build_sequence_world(cfg, 0, 0)
+    refl = np.array(cfg.calib_scene.reflectors, dtype=float)
+    z = world.terrain.height_at(refl[:, 0], refl[:, 1]) + refl[:, 2]
+    centres = np.column_stack([refl[:, :2], z])
+    size, res = seq.meta["truth_grid"]["size_px"], seq.meta["truth_grid"]["resolution_m"]
+    stamp = int(seq.radar_stamps_us[0])
+    img = PolarToCartesian(size, res)(seq.read_radar(stamp)).astype(float)
+    t_pose, T_wr = seq.truth_poses("radar")
+    Tr = interpolate_poses(t_pose, T_wr, [stamp])[0]
+    q = (centres - Tr[:3, 3]) @ Tr[:3, :3]
+    row, col = xy_to_pixel(q[:, 0], q[:, 1], size, res)
+    for i, j in zip(row, col):
+        assert img[i - 2:i + 3, j - 2:j + 3].max() > max(np.percentile(img, 99.5), 35000)
+    lid = seq.read_lidar(int(seq.lidar_stamps_us[0]))
+    _, T_wl = seq.truth_poses("lidar")
+    m = lid.returns()
+    T = _poses_at(t_pose, T_wl, lid.stamp_us + lid.time_offset_us[m].astype(np.int64))
+    p = np.einsum("nij,nj->ni", T[:, :3, :3], lid.points[m, :3].astype(float)) + T[:, :3, 3]
+    for c in centres:
+        near = np.linalg.norm(p - c, axis=1) < 0.3
+        assert near.sum() >= 5
+        assert np.median(lid.points[m][near, 3]) > 150 and np.all(lid.labels[m][near] == NAME_TO_ID["object"])
+
+
+def test_trajectory_avoids_obstacles_and_follows_terrain(quick):
+    cfg = load_config(["preset=quick", f"out_dir={quick}"])
+    for index in (0, 1):
+        world, t_us, T_wb, _ = build_sequence_world(cfg, 0, index)
+        ras = world.raster
+        iy, ix = np.nonzero(np.isfinite(ras.top))
+        obj = np.column_stack([ras.x0 + ix * ras.res, ras.y0 + iy * ras.res])
+        low = ras.bottom[iy, ix] - world.terrain.height_at(obj[:, 0], obj[:, 1]) < 2.0  # canopies may overhang
+        obj = obj[low]
+        path = T_wb[::10, :2, 3]
+        d = np.min(np.linalg.norm(obj[:, None, :] - path[None, :, :], axis=2))
+        assert d > float(cfg.world.clearance_m) - 0.5  # no object on the way
+        speed = np.linalg.norm(np.diff(T_wb[:, :2, 3], axis=0), axis=1) / np.diff(t_us * 1e-6)
+        assert 0.8 < np.median(speed) < 4.2 and speed.max() < 4.5
+        z = world.terrain.height_at(T_wb[:, 0, 3], T_wb[:, 1, 3])
+        assert np.max(np.abs(T_wb[:, 2, 3] - z)) < 0.15  # on the ground
+        up = T_wb[:, :3, 2]
+        n = world.terrain.normal_at(T_wb[:, 0, 3], T_wb[:, 1, 3])
+        assert np.degrees(np.arccos(np.clip(np.sum(up * n, axis=1), -1, 1))).max() < 6.0  # roll/pitch from it

@@ -1,0 +1,123 @@
+"""Training on 64x64 fixture data: each of the six configurations, repeatability, resume, debug, errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from ross.errors import RossConfigError
+from ross.train import train
+from train_fixtures import compose_run, make_data, run_script, tiny_overrides
+
+# (experiment, extra overrides exercising the other options on the way)
+SIX = [
+    ("ch1cls3", []),
+    ("ch3cls3", ["task.class_weights=true", "model.aux_loss=true", "task.train_metrics=true"]),
+    ("ch1cls2_1", ["model=lraspp"]),
+    ("ch3cls2_1", ["logger=many_loggers"]),
+    ("ch1cls2_2", ["optimizer=adamw", "scheduler=cosine"]),
+    ("ch3cls2_2", ["scheduler=none"]),
+]
+
+
+@pytest.fixture(scope="module")
+def data_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_data(tmp_path_factory.mktemp("h5"))
+
+
+def _run(data_root: Path, out: Path, overrides: list[str], steps: int = 2, log_dir: Path | None = None):
+    cfg = compose_run("train", out, tiny_overrides(data_root, steps) + overrides, log_dir=log_dir)
+    return cfg, *train(cfg)
+
+
+@pytest.mark.parametrize("experiment,extra", SIX, ids=[e for e, _ in SIX])
+def test_six_configurations_train(data_root: Path, tmp_path: Path, experiment: str, extra: list[str]) -> None:
+    cfg, metrics, objects = _run(data_root, tmp_path / "run", [f"experiment={experiment}", *extra])
+    assert objects["trainer"].global_step == 2
+    doc = json.loads((tmp_path / "run" / "results.json").read_text())
+    names = list(cfg.classes.names)
+    assert doc["experiment"] == experiment and doc["classes"] == names and doc["split"] == "val"
+    assert set(doc["iou"]) == set(doc["acc"]) == set(names)
+    cm = np.array(doc["confusion_matrix"])
+    assert cm.shape == (len(names), len(names)) and cm.sum() > 0
+    assert doc["miou"] == pytest.approx(metrics["val/mIoU"], abs=1e-6)
+    assert Path(doc["checkpoint"]).is_file() and Path(doc["checkpoint"]).parent.name == "checkpoints"
+    assert doc["config"]["name"] == experiment and doc["config"]["input"]["frames"] == cfg.input.frames
+    assert (tmp_path / "run" / "confusion.png").is_file()
+    assert (tmp_path / "run" / "checkpoints" / "last.ckpt").is_file()
+    ckpt = torch.load(doc["checkpoint"], map_location="cpu", weights_only=True)
+    assert ckpt["hyper_parameters"]["class_names"] == names
+    assert ("train/mIoU" in metrics) == ("task.train_metrics=true" in extra)
+    if "logger=many_loggers" in extra:
+        assert list((tmp_path / "run" / "tensorboard").rglob("events.out.tfevents.*"))
+    if "task.class_weights=true" in extra:
+        weights = ckpt["hyper_parameters"]["class_weights"]
+        assert isinstance(weights, list) and len(weights) == len(names) and all(w > 0 for w in weights)
+
+
+def test_seed_makes_a_cpu_run_repeatable(data_root: Path, tmp_path: Path) -> None:
+    _, m1, _ = _run(data_root, tmp_path / "a", ["seed=7"])
+    _, m2, _ = _run(data_root, tmp_path / "b", ["seed=7"])
+    keys = [k for k in m1 if k.startswith("val/")]
+    assert keys and {k: m1[k] for k in keys} == {k: m2[k] for k in keys}
+    _, m3, _ = _run(data_root, tmp_path / "c", ["seed=8"])
+    assert m3["val/loss"] != m1["val/loss"]
+
+
+def _logged_steps(run: Path) -> list[int]:
+    with open(run / "csv" / "metrics.csv") as f:
+        return [int(r["step"]) for r in csv.DictReader(f) if r.get("train/loss_step")]
+
+
+def test_resume_from_last_checkpoint(data_root: Path, tmp_path: Path) -> None:
+    runs = tmp_path / "train" / "runs"  # <log_dir>/<task_name>/runs/<time>_<name>
+    _run(data_root, runs / "t1_ch1cls3", [], steps=2, log_dir=tmp_path)
+    last = runs / "t1_ch1cls3" / "checkpoints" / "last.ckpt"
+    assert torch.load(last, map_location="cpu", weights_only=True)["global_step"] == 2
+    _, _, objects = _run(data_root, runs / "t2_ch1cls3", ["ckpt_path=last", "trainer.max_steps=4"], log_dir=tmp_path)
+    assert objects["trainer"].global_step == 4
+    steps = _logged_steps(runs / "t2_ch1cls3")
+    assert steps and min(steps) >= 2  # the resumed run trained steps 3 and 4 only
+    second_last = runs / "t2_ch1cls3" / "checkpoints" / "last.ckpt"
+    assert torch.load(second_last, map_location="cpu", weights_only=True)["global_step"] == 4
+    assert (runs / "t1_ch1cls3" / "results.json").is_file()  # the first run's folder is left alone
+    # an explicit path works too; a missing one, or "last" without an earlier run of the name, is an error
+    _, _, objects = _run(data_root, tmp_path / "t3", [f"ckpt_path={second_last}", "trainer.max_steps=5"])
+    assert objects["trainer"].global_step == 5
+    # train=false validates the given checkpoint only
+    _, _, objects = _run(data_root, tmp_path / "t4", ["train=false", f"ckpt_path={second_last}"])
+    assert objects["checkpoint"] == str(second_last) and objects["trainer"].global_step == 0
+    assert json.loads((tmp_path / "t4" / "results.json").read_text())["checkpoint"] == str(second_last)
+    with pytest.raises(RossConfigError, match="nope.ckpt: checkpoint file not found"):
+        _run(data_root, tmp_path / "x", [f"ckpt_path={tmp_path / 'nope.ckpt'}"])
+    with pytest.raises(RossConfigError, match="no earlier run of 'ch3cls3'"):
+        _run(data_root, tmp_path / "y", ["ckpt_path=last", "experiment=ch3cls3"], log_dir=tmp_path)
+
+
+@pytest.mark.parametrize("debug", ["fast_dev_run", "overfit"])
+def test_debug_configs_run(data_root: Path, tmp_path: Path, debug: str) -> None:
+    extra = ["trainer.max_epochs=2"] if debug == "overfit" else []
+    cfg = compose_run("train", tmp_path / "run", tiny_overrides(data_root) + [f"debug={debug}", *extra])
+    cfg.trainer.max_steps = -1  # the debug config decides the length
+    cfg.trainer.val_check_interval = 1.0
+    metrics, objects = train(cfg)
+    assert "val/mIoU" in metrics
+    if debug == "fast_dev_run":
+        assert objects["trainer"].global_step == 1
+    else:
+        assert objects["trainer"].global_step == 2  # one batch per epoch, two epochs
+    assert (tmp_path / "run" / "results.json").is_file()
+
+
+def test_train_script_reports_a_user_error_in_one_line(tmp_path: Path) -> None:
+    res = run_script("train.py", ["data=h5", f"data.root={tmp_path / 'missing'}", f"paths.log_dir={tmp_path}",
+                                  "model.backbone=mobilenet_v3_large", "trainer=cpu"])
+    assert res.returncode == 2, res.stderr[-2000:]
+    lines = [ln for ln in res.stderr.splitlines() if ln.startswith("train.py: error:")]
+    assert len(lines) == 1 and "missing: data root not found" in lines[0]
+    assert "Traceback" not in res.stderr
