@@ -8,6 +8,9 @@
    labelled points at 0.2 m. Goal: >= 20x faster. Open3D is optional: skipped when absent.
 
     python benchmarks/bench_labelgen.py [--preset quick|default] [--raw DIR] [--points 10000000]
+
+Two 10 M-point clouds for the vote: the twin's deskewed sweeps repeated along x (dense: many
+points per voxel) and uniform random points (nearly one point per voxel).
 """
 
 from __future__ import annotations
@@ -85,7 +88,14 @@ def labelled_cloud(raw: Path, n_points: int) -> tuple[np.ndarray, np.ndarray]:
     return xyz, lab
 
 
-def bench_vote(xyz: np.ndarray, lab: np.ndarray, repeats: int = 3) -> dict:
+def uniform_cloud(n_points: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``n_points`` uniform in 1 km x 1 km x 10 m with random labels (nearly one point per voxel)."""
+    rng = np.random.default_rng(seed)
+    xyz = rng.uniform([-500.0, -500.0, -5.0], [500.0, 500.0, 5.0], size=(n_points, 3))
+    return xyz, rng.choice(np.array([3, 4, 19], np.uint16), n_points)
+
+
+def bench_vote(xyz: np.ndarray, lab: np.ndarray, repeats: int = 2) -> dict:
     from ross.datasets.labelgen.voxels import voxel_vote
 
     voxel_vote(xyz[:1000], lab[:1000])  # compile / load the numba cache
@@ -127,14 +137,18 @@ def main() -> None:
               f"{p['after_odometry_s']:.2f} s after odometry -> {p['scans_per_s']:.1f} radar scans/s on 1 core "
               f"(goal >= 20)")
         print("           stages (s): " + ", ".join(f"{k} {v:.3f}" for k, v in p["stages"].items()))
-        xyz, lab = labelled_cloud(raw, args.points)
-        v = bench_vote(xyz, lab)
-        print(f"[vote] {v['points']:,} points -> {v['voxels']:,} voxels at 0.2 m: ross voxel_vote {v['ross_vote_s']:.3f} s")
-        if "speedup" in v:
-            print(f"[vote] open3d {v['open3d_version']} voxel_down_sample {v['open3d_voxel_down_sample_s']:.3f} s "
-                  f"({v['open3d_voxels']:,} voxels) -> ross is {v['speedup']:.1f}x faster (goal >= 20x)")
-        else:
-            print(f"[vote] open3d {v['open3d']}")
+        clouds = {"twin sweeps": lambda: labelled_cloud(raw, args.points), "uniform": lambda: uniform_cloud(args.points)}
+        for name, make in clouds.items():
+            xyz, lab = make()
+            v = bench_vote(xyz, lab)
+            print(f"[vote:{name}] {v['points']:,} points -> {v['voxels']:,} voxels at 0.2 m: "
+                  f"ross voxel_vote {v['ross_vote_s']:.3f} s")
+            if "speedup" in v:
+                print(f"[vote:{name}] open3d {v['open3d_version']} voxel_down_sample {v['open3d_voxel_down_sample_s']:.3f} s "
+                      f"({v['open3d_voxels']:,} voxels) -> ross is {v['speedup']:.1f}x faster (goal >= 20x)")
+            else:
+                print(f"[vote:{name}] open3d {v['open3d']}")
+            del xyz, lab
 
 
 if __name__ == "__main__":

@@ -18,6 +18,16 @@ def realdata() -> Path:
     return REALDATA
 
 
+@pytest.fixture(scope="session")
+def twin_quick(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The digital twin's ``quick`` preset (seed 0), generated once per test session."""
+    from ross.sim import generate
+
+    out = tmp_path_factory.mktemp("twin_quick")
+    generate(out, preset="quick", seed=0, overrides=["progress=false"])
+    return out
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Skip tests marked ``gpu`` when no CUDA device is usable."""
     try:

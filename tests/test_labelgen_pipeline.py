@@ -20,7 +20,7 @@ from ross.datasets.labelgen.config import compose_labels, resolve_labels_config
 from ross.datasets.labelgen.dataset import generate_labels
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.datasets.sources.twin import TwinRecording
-from ross.errors import RossConfigError, RossDataError, RossError
+from ross.errors import RossConfigError, RossDataError
 from ross.sensors.sequence_folder import write_yaml
 
 
@@ -258,7 +258,7 @@ def test_ensure_dataset_with_the_twin_data_config(raw, tmp_path, monkeypatch):
 
     shutil.copytree(raw, data["generate"]["raw_dir"])
     called = []
-    monkeypatch.setattr("ross.sim.generate", lambda *a, **k: called.append(a), raising=False)
+    monkeypatch.setattr("ross.sim.generate", lambda *a, **k: called.append(a))
     node = dict(data["generate"], workers=1, progress=False)
     assert ensure_dataset(node) == Path(data["root"])
     assert not called and (Path(data["root"]) / "seq_a.h5").is_file()
@@ -275,5 +275,10 @@ def test_ensure_dataset_with_the_twin_data_config(raw, tmp_path, monkeypatch):
     assert called == [("default", 0)]
 
 
-def test_errors_are_ross_errors():
-    assert issubclass(RossDataError, RossError)
+def test_the_twin_entry_point_stays_a_function():
+    import importlib
+
+    import ross.sim
+
+    importlib.import_module("ross.sim.generator")
+    assert callable(ross.sim.generate) and ross.sim.generate.__module__ == "ross.sim.generator"

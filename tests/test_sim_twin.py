@@ -13,7 +13,7 @@ from ross.errors import RossError
 from ross.geometry import interpolate_poses, invert
 from ross.sensors.navtech import PolarToCartesian, encode_polar_png, read_polar_png, xy_to_pixel
 from ross.sensors.sequence_folder import SequenceFolder
-from ross.sim.generate import generate, load_config
+from ross.sim.generator import generate, load_config
 from ross.sim.sequence import build_sequence_world
 from ross.taxonomy import BUSHES, GROUND, NAME_TO_ID, OBSTACLES, RELLIS_IDS
 
@@ -21,10 +21,8 @@ TINY = ["sequences.radar_scans=[2,2]", "sequences.train=1", "world.margin_m=30",
 
 
 @pytest.fixture(scope="session")
-def quick(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("twin_quick")
-    generate(out, preset="quick", seed=0, overrides=["progress=false"])
-    return out
+def quick(twin_quick: Path) -> Path:
+    return twin_quick
 
 
 def _poses_at(t_pose: np.ndarray, T: np.ndarray, t_us: np.ndarray) -> np.ndarray:

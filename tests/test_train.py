@@ -121,3 +121,37 @@ def test_train_script_reports_a_user_error_in_one_line(tmp_path: Path) -> None:
     lines = [ln for ln in res.stderr.splitlines() if ln.startswith("train.py: error:")]
     assert len(lines) == 1 and "missing: data root not found" in lines[0]
     assert "Traceback" not in res.stderr
+
+
+def test_the_task_learns_a_learnable_problem(tmp_path: Path) -> None:
+    """Training must really fit: radar power determines the class (bright blobs = trees, mid =
+    bushes, dark = grass); overfitting one batch drives the loss far below chance (ln 3 ≈ 1.1).
+
+    (Only the training loss is checked: MobileNetV3's BatchNorm momentum of 0.01 leaves its
+    running statistics near their initial values after a few dozen steps, so eval-mode
+    predictions of so short a run say nothing about the task.)
+    """
+    from h5_fixtures import write_sequence
+
+    rng = np.random.default_rng(0)
+    size, n = 64, 2
+    labels = np.full((n, size, size), 3, np.uint8)  # grass
+    for k in range(n):
+        for cls in (4, 19, 4, 19):  # tree, bush
+            r, c = rng.integers(8, size - 8, 2)
+            labels[k, r - 6:r + 6, c - 6:c + 6] = cls
+    power = {3: 12000, 19: 26000, 4: 45000}
+    radar = np.vectorize(power.get)(labels).astype(np.uint16)
+    root = tmp_path / "data"
+    for name in ("seq00", "seq01"):
+        write_sequence(root / f"{name}.h5", name, n=n, size_px=size, radar=radar, labels=labels,
+                       valid=np.ones_like(labels, bool))
+    (root / "splits.yaml").write_text("train: [seq00]\nval: [seq01]\n")
+    overrides = tiny_overrides(root) + ["debug=overfit", "optimizer=adamw", "optimizer.lr=0.003",
+                                        "scheduler=none", "trainer.max_epochs=20", "validate=false",
+                                        "+trainer.limit_val_batches=0"]
+    cfg = compose_run("train", tmp_path / "run", overrides)
+    cfg.trainer.max_steps = -1
+    cfg.trainer.val_check_interval = 1.0
+    metrics, _ = train(cfg)
+    assert metrics["train/loss"] < 0.4, metrics

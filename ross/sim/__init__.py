@@ -1,13 +1,10 @@
 """ross.sim: the off-road digital twin (world, trajectory, LIDAR, RADAR, IMU, truth).
 
-Entry point: :func:`ross.sim.generate.generate` (also ``ross sim``).
+Entry point: :func:`generate` (also the ``ross sim`` command).
 """
 
 from __future__ import annotations
 
+from ross.sim.generator import generate
 
-def generate(out_dir, preset: str = "default", seed: int = 0, overrides=()):  # noqa: ANN001
-    """See :func:`ross.sim.generate.generate` (imported lazily)."""
-    from ross.sim.generate import generate as _generate
-
-    return _generate(out_dir, preset=preset, seed=seed, overrides=overrides)
+__all__ = ["generate"]

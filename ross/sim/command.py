@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 
-from ross.sim.generate import load_config, run
+from ross.sim.generator import load_config, run
 
 
 def main(argv: list[str]) -> int:

@@ -58,7 +58,12 @@ def folder_lock(folder: Path) -> Iterator[None]:
     """An exclusive advisory lock on ``folder`` (a second run waits, then finds fresh files)."""
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / LOCK_NAME, "w") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            print(f"ross labels: waiting for another label generation run to finish with {folder} "
+                  f"(lock {folder / LOCK_NAME})", flush=True)
+            fcntl.flock(f, fcntl.LOCK_EX)
         try:
             yield
         finally:
@@ -136,6 +141,8 @@ def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any
         return results
     import multiprocessing as mp
 
+    # spawn (not fork): safe with threads (torch, numba) in the parent; the entry script needs the
+    # usual `if __name__ == "__main__":` guard, as for any multiprocessing program
     ctx = mp.get_context("spawn")
     with ctx.Manager() as manager, _Progress(show, manager.Queue()) as bar:
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:

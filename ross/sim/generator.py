@@ -1,4 +1,4 @@
-"""``ross.sim.generate``: write a set of twin sequences (parallel, resumable) from a preset.
+"""Write a set of twin sequences (parallel, resumable) from a preset: :func:`generate`.
 
 ``<out_dir>/sim_config.yaml`` (written first) records the generating configuration; an
 out_dir holding a different one is refused unless ``overwrite=true``. A sequence folder
