@@ -1,0 +1,23 @@
+# HDF5 training dataset (DESIGN §4): one <sequence>.h5 per sequence under `root`.
+#   python train.py data=h5 data.root=DIR data.splits.train=[a,b] data.splits.val=[c]
+_target_: ross.datasets.datamodule.RadarSegDataModule
+root: ???
+# Sequence names per split; a null entry is read from <root>/splits.yaml. No test -> val.
+splits:
+  train: null
+  val: null
+  test: null
+batch_size: 4
+num_workers: 0
+pin_memory: false
+seed: ${oc.select:seed,0}
+input: ${input}
+classes: ${classes}
+# Training split only: rotation about the radar (degrees, uniform in ±rotate_deg), mirror flips.
+augment:
+  enabled: true
+  rotate_deg: 180.0
+  flip_lr: 0.5
+  flip_fb: 0.0
+# null: the files must exist; a mapping: given to ross.datasets.labelgen.ensure_dataset().
+generate: null

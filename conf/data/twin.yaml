@@ -1,0 +1,19 @@
+# The digital twin (the default data config): the `default` preset's raw sequences are generated
+# under ${paths.data_dir}/twin/<preset>/raw on first use, then labelled into <preset>/h5.
+#   python train.py data=twin data.generate.sim.preset=quick data.generate.odometry=kiss_icp
+defaults:
+  - h5
+  - _self_
+
+root: ${paths.data_dir}/twin/${data.generate.sim.preset}/h5
+generate:
+  source: twin
+  odometry: truth
+  lidar_labels: file
+  raw_dir: ${paths.data_dir}/twin/${data.generate.sim.preset}/raw
+  out_dir: ${data.root}
+  workers: 2
+  sim:
+    preset: default
+    seed: 0
+    overrides: []
