@@ -214,23 +214,21 @@ def _run_jobs(cfg: DictConfig, sim_dict: dict, names: list[str], todo: list[int]
 
 
 def export_rosbags(paths: list[Path]) -> None:
-    """Write ``<out_dir>/<seq>_rosbag2/`` (ROS 2 bag via ross.sensors.rosbag) for each sequence."""
-    try:
-        from ross.sensors.rosbag import write_sequence_bag
-    except ImportError as e:  # pragma: no cover - depends on the sensors engineer's module
-        raise RossConfigError(f"export=rosbag2 needs ross.sensors.rosbag.write_sequence_bag ({e})") from None
+    """Write each sequence as a ROS 2 bag ``<out_dir>/rosbag2/<seq>/`` (ross.sensors.rosbag; atomic),
+    with the twin's ``splits.yaml`` beside them, so ``ross labels source=rosbag
+    raw_dir=<out_dir>/rosbag2`` names and splits its files as the folder source does."""
+    from ross.sensors.rosbag import write_sequence_bag
+
+    if not paths:
+        return
+    bags = paths[0].parent / "rosbag2"
+    bags.mkdir(exist_ok=True)
     for p in paths:
-        bag = p.with_name(p.name + "_rosbag2")
-        if bag.exists():
-            continue
-        tmp = p.parent / ".rosbag2_partial" / bag.name
-        if tmp.exists():
-            shutil.rmtree(tmp)
-        tmp.parent.mkdir(exist_ok=True)
-        write_sequence_bag(p, tmp)
-        tmp.rename(bag)  # a killed export never leaves a bag that looks complete
-        if not any(tmp.parent.iterdir()):
-            tmp.parent.rmdir()
+        if not (bags / p.name).exists():
+            write_sequence_bag(p, bags / p.name)
+    splits = paths[0].parent / "splits.yaml"
+    if splits.is_file():
+        shutil.copyfile(splits, bags / "splits.yaml")
 
 
 def generate(out_dir: str | Path, preset: str = "default", seed: int = 0,
