@@ -233,7 +233,11 @@ class RadarSegDataModule(L.LightningDataModule):
         return self.normalization_stats
 
     def build_dataset(self, split: str) -> RadarSegDataset:
-        """A :class:`RadarSegDataset` for ``split`` (augmented only for ``train``)."""
+        """A :class:`RadarSegDataset` for ``split`` (augmented only for ``train``).
+
+        Its masks travel as uint8 (training ids, 255 = ignore): 8x fewer mask bytes through the
+        workers' shared memory; the task casts them to int64.
+        """
         self._check_files()
         stats = self.standardization_stats() if self.normalization.kind == "standardize" else None
         return RadarSegDataset(
@@ -244,6 +248,7 @@ class RadarSegDataModule(L.LightningDataModule):
             augment=self.augment if split == "train" else None,
             stats=stats,
             first_frames=self.first_frames,
+            mask_dtype=torch.uint8,
         )
 
     def class_frequencies(self, split: str = "train") -> np.ndarray:

@@ -131,7 +131,7 @@ class RadarSegTask(L.LightningModule):
         return loss, logits
 
     def _step(self, batch: Mapping[str, torch.Tensor], stage: str, prefix: str) -> torch.Tensor:
-        mask = batch["mask"]
+        mask = batch["mask"].long()  # the data module's loaders carry masks as uint8
         loss, logits = self._loss(self.net(batch["image"]), mask)
         if stage != "train" or self.hparams["train_metrics"]:
             self.confmats[f"{stage}_cm"].update(logits.detach().argmax(1), mask)
