@@ -45,7 +45,7 @@ def twin_raw(preset: str, raw: str | None, workdir: Path) -> Path:
     return out
 
 
-def bench_pipeline(raw: Path, workdir: Path) -> dict:
+def bench_pipeline(raw: Path, workdir: Path, repeats: int = 3) -> dict:
     from ross.datasets.labelgen.config import resolve_labels_config
     from ross.datasets.labelgen.dataset import _source
     from ross.datasets.labelgen.pipeline import process_sequence
@@ -54,14 +54,21 @@ def bench_pipeline(raw: Path, workdir: Path) -> dict:
                                  "progress": False})
     source = _source(cfg)
     name = source.sequences()[0]
-    # warm the numba caches on a first run, then time a second one
+    # warm the numba caches on a first run, then time `repeats` runs: the best is the figure
+    # (least disturbed by a shared machine), the median is printed beside it
     process_sequence(source.open(name), cfg, workdir / "warm.h5")
-    t0 = time.perf_counter()
-    stats = process_sequence(source.open(name), cfg, workdir / f"{name}.h5")
-    wall = time.perf_counter() - t0
-    after_odo = wall - stats.seconds.get("odometry", 0.0)
+    runs = []
+    for k in range(repeats):
+        t0 = time.perf_counter()
+        stats = process_sequence(source.open(name), cfg, workdir / f"{name}_{k}.h5")
+        wall = time.perf_counter() - t0
+        runs.append((wall - stats.seconds.get("odometry", 0.0), wall, stats))
+    runs.sort(key=lambda r: r[0])
+    after_odo, wall, stats = runs[0]
+    median = runs[len(runs) // 2][0]
     return {"sequence": name, "scans": stats.scans, "sweeps": stats.sweeps, "voxels": stats.voxels,
             "wall_s": wall, "after_odometry_s": after_odo, "scans_per_s": stats.scans / after_odo,
+            "median_scans_per_s": stats.scans / median, "repeats": repeats,
             "stages": stats.seconds, "grid": (cfg.get("grid") or {})}
 
 
@@ -134,8 +141,8 @@ def main() -> None:
         raw = twin_raw(args.preset, args.raw, work)
         p = bench_pipeline(raw, work)
         print(f"[pipeline] {p['sequence']}: {p['scans']} radar scans, {p['sweeps']} sweeps, {p['voxels']} voxels; "
-              f"{p['after_odometry_s']:.2f} s after odometry -> {p['scans_per_s']:.1f} radar scans/s on 1 core "
-              f"(goal >= 20)")
+              f"best of {p['repeats']}: {p['after_odometry_s']:.2f} s after odometry -> {p['scans_per_s']:.1f} "
+              f"radar scans/s on 1 core (median {p['median_scans_per_s']:.1f}; goal >= 20)")
         print("           stages (s): " + ", ".join(f"{k} {v:.3f}" for k, v in p["stages"].items()))
         clouds = {"twin sweeps": lambda: labelled_cloud(raw, args.points), "uniform": lambda: uniform_cloud(args.points)}
         for name, make in clouds.items():

@@ -7,7 +7,7 @@ frame ``a``; a pose is ``T_world_<sensor>``; time is int64 microseconds.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from ross.errors import RossDataError
 
@@ -70,6 +70,11 @@ def require_rigid(T: np.ndarray, what: str) -> np.ndarray:
     return T
 
 
+def angle_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Absolute difference (rad, in [0, π]) of angles ``a`` and ``b``, wrapped around the circle."""
+    return np.abs(np.mod(np.asarray(a) - b + np.pi, 2.0 * np.pi) - np.pi)
+
+
 def se2(x: float, y: float, yaw: float) -> np.ndarray:
     """4x4 transform of a planar pose (x, y, heading yaw about +z)."""
     c, s = np.cos(yaw), np.sin(yaw)
@@ -82,7 +87,8 @@ def se2(x: float, y: float, yaw: float) -> np.ndarray:
 def interpolate_poses(times_us: np.ndarray, poses: np.ndarray, query_us: np.ndarray) -> np.ndarray:
     """Poses ``(M, 4, 4)`` at ``query_us (M,)`` from a trajectory ``poses (N, 4, 4)`` at ``times_us (N,)``.
 
-    Rotation by slerp, translation linearly, between the two bracketing samples. Queries
+    Rotation by slerp, translation linearly, between the two bracketing samples (vectorised
+    over the queries; only the bracketing samples are converted to quaternions). Queries
     outside ``[times_us[0], times_us[-1]]`` raise :class:`RossDataError` (no extrapolation).
     """
     times_us = np.asarray(times_us, dtype=np.int64)
@@ -94,13 +100,25 @@ def interpolate_poses(times_us: np.ndarray, poses: np.ndarray, query_us: np.ndar
             f"pose query times [{query.min()}, {query.max()}] us fall outside the trajectory "
             f"[{times_us[0]}, {times_us[-1]}] us"
         )
-    t_rel = (times_us - times_us[0]).astype(np.float64)
-    q_rel = (query - times_us[0]).astype(np.float64)
-    slerp = Slerp(t_rel, Rotation.from_matrix(poses[:, :3, :3]))
+    i0 = np.clip(np.searchsorted(times_us, query, side="right") - 1, 0, len(times_us) - 2)
+    span = (times_us[i0 + 1] - times_us[i0]).astype(np.float64)
+    alpha = (query - times_us[i0]).astype(np.float64) / span
+    used, inverse = np.unique(np.concatenate([i0, i0 + 1]), return_inverse=True)
+    quats = Rotation.from_matrix(poses[used, :3, :3]).as_quat()
+    q0, q1 = quats[inverse[: len(query)]], quats[inverse[len(query):]]
+    dot = np.sum(q0 * q1, axis=1)
+    q1 = np.where(dot[:, None] < 0, -q1, q1)  # the shorter arc
+    theta = np.arccos(np.clip(np.abs(dot), -1.0, 1.0))
+    sin_theta = np.sin(theta)
+    small = sin_theta < 1e-9
+    safe = np.where(small, 1.0, sin_theta)
+    w0 = np.where(small, 1.0 - alpha, np.sin((1.0 - alpha) * theta) / safe)
+    w1 = np.where(small, alpha, np.sin(alpha * theta) / safe)
+    q = w0[:, None] * q0 + w1[:, None] * q1
     out = np.tile(np.eye(4), (len(query), 1, 1))
-    out[:, :3, :3] = slerp(q_rel).as_matrix()
-    for k in range(3):
-        out[:, k, 3] = np.interp(q_rel, t_rel, poses[:, k, 3])
+    out[:, :3, :3] = Rotation.from_quat(q / np.linalg.norm(q, axis=1, keepdims=True)).as_matrix()
+    t0, t1 = poses[i0, :3, 3], poses[i0 + 1, :3, 3]
+    out[:, :3, 3] = t0 + alpha[:, None] * (t1 - t0)
     return out
 
 

@@ -71,3 +71,10 @@ def test_trajectory_errors_zero_for_identical_and_positive_for_offset() -> None:
     drift[:, 0, 3] += np.linspace(0, 1, 10)
     assert absolute_trajectory_error(drift, poses) == pytest.approx(np.sqrt(np.mean(np.linspace(0, 1, 10) ** 2)))
     assert relative_pose_error(drift, poses)[0] > 0.1
+
+
+def test_angle_distance_wraps() -> None:
+    from ross.geometry import angle_distance
+
+    np.testing.assert_allclose(angle_distance(np.array([0.1, 6.2, np.pi]), np.array([6.2, 0.1, -np.pi])),
+                               [2 * np.pi - 6.1, 2 * np.pi - 6.1, 0.0], atol=1e-12)

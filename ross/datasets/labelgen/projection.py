@@ -32,7 +32,7 @@ from scipy import ndimage
 from ross.datasets.labelgen.timing import Trajectory
 from ross.datasets.labelgen.voxels import ID_TO_INDEX, INDEX_TO_ID, VoxelMap
 from ross.errors import RossConfigError
-from ross.geometry import invert
+from ross.geometry import angle_distance, invert
 from ross.sensors.navtech import PolarScan, grid_coordinates, xy_to_pixel
 from ross.taxonomy import GROUND, rellis_id
 
@@ -102,8 +102,8 @@ def voxels_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Trajector
         j = np.searchsorted(az_sorted, ang)
         lo = (j - 1) % len(az_sorted)
         hi = j % len(az_sorted)
-        d_lo = np.abs(np.angle(np.exp(1j * (ang - az_sorted[lo]))))
-        d_hi = np.abs(np.angle(np.exp(1j * (ang - az_sorted[hi]))))
+        d_lo = angle_distance(ang, az_sorted[lo])
+        d_hi = angle_distance(ang, az_sorted[hi])
         nearest = order[np.where(d_lo <= d_hi, lo, hi)]
         T_inv = invert(radar_traj.at(np.asarray(scan.azimuth_time_us, dtype=np.int64)))
         R = T_inv[nearest, :3, :3]

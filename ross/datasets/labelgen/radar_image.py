@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from ross.datasets.labelgen.timing import Trajectory
-from ross.geometry import invert
+from ross.geometry import angle_distance, invert
 from ross.sensors.navtech import PolarScan, PolarToCartesian, grid_coordinates
 
 
@@ -40,8 +40,8 @@ class RadarImager:
         # nearest azimuth of each pixel's angle
         j = np.searchsorted(az_sorted, self._angle) % A
         jm = (j - 1) % A
-        d_j = np.abs(np.angle(np.exp(1j * (self._angle - az_sorted[j]))))
-        d_m = np.abs(np.angle(np.exp(1j * (self._angle - az_sorted[jm]))))
+        d_j = angle_distance(self._angle, az_sorted[j])
+        d_m = angle_distance(self._angle, az_sorted[jm])
         nearest = np.where(d_m < d_j, jm, j)  # index into the sorted azimuths
         T0 = radar_traj.at(scan.stamp_us)[0]
         Ta_inv = invert(radar_traj.at(np.asarray(scan.azimuth_time_us, dtype=np.int64)[order]))
@@ -59,3 +59,4 @@ class RadarImager:
         shape = (self.size_px, self.size_px)
         return cv2.remap(src, cols.reshape(shape).astype(np.float32), rows.reshape(shape).astype(np.float32),
                          interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+

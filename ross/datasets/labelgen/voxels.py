@@ -295,6 +295,7 @@ class VoxelMap:
 
     def __post_init__(self) -> None:
         self._tiles: dict[int, tuple[int, int]] | None = None
+        self._positions: dict[bool, np.ndarray] = {}  # centroid? -> (M, 3) world positions
 
     def _index(self) -> dict[int, tuple[int, int]]:
         """Sort the voxels by tile (once, on the first spatial query) and index the tiles."""
@@ -305,6 +306,7 @@ class VoxelMap:
         order = np.argsort(tile_key, kind="stable")
         self.ijk, self.label, self.support = self.ijk[order], self.label[order], self.support[order]
         self.offset = self.offset[order]
+        self._positions.clear()
         tile_key = tile_key[order]
         uniq, starts = np.unique(tile_key, return_index=True)
         ends = np.r_[starts[1:], len(tile_key)]
@@ -317,8 +319,11 @@ class VoxelMap:
     def centres(self, index: np.ndarray | slice = slice(None), centroid: bool = True) -> np.ndarray:
         """``(K, 3)`` float64 world positions of the voxels at ``index``: the centroid of their
         winning label's points, or (``centroid=False``) the voxel centre."""
-        off = self.offset[index].astype(np.float64) if centroid else 0.5
-        return (self.ijk[index].astype(np.float64) + off) * self.voxel_m
+        xyz = self._positions.get(centroid)
+        if xyz is None:  # once per map (and per order), not once per radar scan
+            off = self.offset.astype(np.float64) if centroid else 0.5
+            xyz = self._positions[centroid] = (self.ijk.astype(np.float64) + off) * self.voxel_m
+        return xyz[index]
 
     def near(self, x_m: float, y_m: float, radius_m: float) -> np.ndarray:
         """Indices of voxels in the tiles that overlap the square ``|x - x_m|, |y - y_m| <= radius_m``."""
