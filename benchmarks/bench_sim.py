@@ -1,6 +1,6 @@
 """Digital-twin generator speed: LIDAR rays/s and RADAR scans/s (ross.sim), one process.
 
-    /work/venv/bin/python benchmarks/bench_sim.py [--sweeps 10] [--scans 8]
+    python benchmarks/bench_sim.py [--sweeps 10] [--scans 8]
 
 Builds one `mixed` world of the quick preset (seed 0) and times simulate_sweep (OS1-128,
 1024 and 2048 columns) and simulate_scan at the quick, default and paper radar sizes

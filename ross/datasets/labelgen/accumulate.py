@@ -13,7 +13,7 @@ import numba as nb
 import numpy as np
 
 from ross.datasets.labelgen.timing import Trajectory
-from ross.datasets.labelgen.voxels import ID_TO_INDEX, LABEL_BITS, XY_BITS, XY_OFF, Z_BITS, Z_OFF, _reduce
+from ross.datasets.labelgen.voxels import ID_TO_INDEX, _bucket, LABEL_BITS, XY_BITS, XY_OFF, Z_BITS, Z_OFF, _reduce
 from ross.errors import RossDataError
 from ross.sensors.lidar import LidarScan
 
@@ -56,7 +56,7 @@ def _sweep_keys(points, pose_idx, R, t, lab_idx, min_r2, max_r2, inv_voxel, tile
         frac[i, 1] = fy - gy
         frac[i, 2] = fz - gz
         keys[i] = (((ix << XY_BITS) | iy) << (Z_BITS + LABEL_BITS)) | (iz << LABEL_BITS) | np.int64(li)
-        buckets[i] = (((ix >> tile_shift) * np.int64(73856093)) ^ ((iy >> tile_shift) * np.int64(19349663))) & bmask
+        buckets[i] = _bucket(ix, iy, tile_shift, bmask)
         used += 1
     return keys, buckets, frac, nonfinite, bad, used
 

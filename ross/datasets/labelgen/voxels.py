@@ -33,6 +33,12 @@ EMPTY = np.int64(-1)
 
 
 @nb.njit(cache=True, nogil=True)
+def _bucket(ix: np.int64, iy: np.int64, tile_shift: int, bmask: np.int64) -> np.int64:
+    """Spatial bucket of a voxel: a hash of its square tile (``2**tile_shift`` voxels a side)."""
+    return (((ix >> tile_shift) * np.int64(73856093)) ^ ((iy >> tile_shift) * np.int64(19349663))) & bmask
+
+
+@nb.njit(cache=True, nogil=True)
 def _slot(key: np.int64, mask: np.int64) -> np.int64:
     h = np.uint64(key) * np.uint64(0x9E3779B97F4A7C15)
     return np.int64(h >> np.uint64(20)) & mask
@@ -94,7 +100,7 @@ def _vote_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
         iz = np.int64(np.floor(fz)) + Z_OFF
         if ix < 0 or ix >= (1 << XY_BITS) or iy < 0 or iy >= (1 << XY_BITS) or iz < 0 or iz >= (1 << Z_BITS):
             return np.empty(0, np.int64), np.empty(0, np.uint32), np.empty((0, 3), np.float32), i
-        b = (((ix >> tile_shift) * np.int64(73856093)) ^ ((iy >> tile_shift) * np.int64(19349663))) & bmask
+        b = _bucket(ix, iy, tile_shift, bmask)
         hist[b + 1] += 1
     for b in range(nbuckets):
         hist[b + 1] += hist[b]
@@ -116,7 +122,7 @@ def _vote_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
         ix = np.int64(gx) + XY_OFF
         iy = np.int64(gy) + XY_OFF
         iz = np.int64(gz) + Z_OFF
-        b = (((ix >> tile_shift) * np.int64(73856093)) ^ ((iy >> tile_shift) * np.int64(19349663))) & bmask
+        b = _bucket(ix, iy, tile_shift, bmask)
         j = fill[b]
         sorted_keys[j] = (((ix << XY_BITS) | iy) << (Z_BITS + LABEL_BITS)) | (iz << LABEL_BITS) | np.int64(li)
         sorted_frac[j, 0] = fx - gx
