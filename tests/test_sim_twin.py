@@ -41,7 +41,7 @@ def test_same_seed_same_bytes_any_workers(tmp_path):
     b = generate(tmp_path / "b", preset="quick", seed=5, overrides=TINY + ["workers=2"])
     da, db = _digest(tmp_path / "a"), _digest(tmp_path / "b")
     assert len(a) == len(b) == 2 and da == db and len(da) > 20
-    c = generate(tmp_path / "c", preset="quick", seed=6, overrides=TINY)
+    generate(tmp_path / "c", preset="quick", seed=6, overrides=TINY)
     dc = _digest(tmp_path / "c")
     assert dc["seq_00/imu.csv"] != da["seq_00/imu.csv"]
 

@@ -10,7 +10,6 @@ raw recording when the source is the twin and the raw folder is missing or incom
 from __future__ import annotations
 
 import fcntl
-import json
 import os
 import time
 from collections.abc import Mapping
@@ -250,10 +249,6 @@ def ensure_dataset_resolved(full: Mapping[str, Any]) -> tuple[Path, dict[str, An
         generate(raw_dir, preset=str(sim["preset"]), seed=int(sim.get("seed", 0)),
                  overrides=tuple(sim.get("overrides") or ()))
     return generate_labels(full)
-
-
-def summary_json(summary: Mapping[str, Any]) -> str:
-    return json.dumps(summary, indent=2, default=str)
 
 
 __all__ = ["ensure_dataset", "generate_labels", "is_fresh", "raw_is_complete", "SequenceStats"]

@@ -63,7 +63,7 @@ def _f(v: float) -> float | None:
     return None if not np.isfinite(v) else float(v)
 
 
-def sequence_fidelity(path: Path, remap: np.ndarray, k: int, rellis: bool = True) -> dict[str, Any] | None:
+def sequence_fidelity(path: Path, remap: np.ndarray, k: int) -> dict[str, Any] | None:
     """Scores of one sequence file (None without ``/truth``)."""
     with h5py.File(path, "r") as f:
         if "truth" not in f:

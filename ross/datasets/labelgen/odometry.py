@@ -19,7 +19,7 @@ import numpy as np
 from ross.datasets.labelgen.timing import Trajectory
 from ross.datasets.sources.base import Recording
 from ross.errors import RossConfigError, RossDataError
-from ross.geometry import absolute_trajectory_error, invert, relative_pose_error
+from ross.geometry import absolute_trajectory_error, relative_pose_error
 from ross.sensors.poses import read_kitti_poses, read_stamped_poses, read_tum_poses
 
 
@@ -159,10 +159,3 @@ def trajectory_errors(est: Trajectory, truth: Trajectory, delta_us: int = 1_000_
     length = float(np.sum(np.linalg.norm(np.diff(G[:, :3, 3], axis=0), axis=1)))
     return {"ate_m": absolute_trajectory_error(E, G), "rpe_trans_m": rpe_t, "rpe_rot_deg": float(np.degrees(rpe_r)),
             "rpe_delta_s": step * float(np.median(np.diff(t))) / 1e6, "length_m": length, "poses": int(len(t))}
-
-
-def align_to(est: Trajectory, truth: Trajectory) -> Trajectory:
-    """``est`` expressed in truth's world frame by aligning the first common pose (for overlays)."""
-    t0 = max(est.start_us, truth.start_us)
-    A = truth.at(t0)[0] @ invert(est.at(t0)[0])
-    return Trajectory(est.t_us, A @ est.poses)

@@ -86,8 +86,3 @@ def sweep_span_us(scan: LidarScan) -> tuple[int, int]:
     if len(scan.time_offset_us) == 0:
         return scan.stamp_us, scan.stamp_us
     return scan.stamp_us + int(scan.time_offset_us.min()), scan.stamp_us + int(scan.time_offset_us.max())
-
-
-def sweeps_in_window(sweep_start_us: np.ndarray, sweep_end_us: np.ndarray, t0_us: int, t1_us: int) -> np.ndarray:
-    """Indices of the sweeps whose time span overlaps ``[t0_us, t1_us]``."""
-    return np.flatnonzero((np.asarray(sweep_end_us) >= t0_us) & (np.asarray(sweep_start_us) <= t1_us))
