@@ -194,6 +194,35 @@ def xy_to_pixel(x: np.ndarray, y: np.ndarray, size_px: int, resolution_m: float)
     return row, col
 
 
+def polar_sample_maps(scan: PolarScan, range_m: np.ndarray, angle_rad: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where points at ``range_m`` / ``angle_rad`` (radar frame, CCW; any equal shapes) sample ``scan``.
+
+    Returns ``(cols, rows, order)``: float32 fractional range bin and row of the azimuth-sorted,
+    wrap-padded power image (rows 0..A-1 are the sorted measured azimuths, row A repeats row 0
+    one turn later; see :func:`remap_polar`), and the row order that sorts the azimuths.
+    Points beyond the last bin get a column outside the image (sampled as 0).
+    """
+    az = np.asarray(scan.azimuth_rad, dtype=np.float64)
+    order = np.argsort(az, kind="stable")
+    az_sorted = az[order]
+    az_ext = np.concatenate([az_sorted, [az_sorted[0] + 2.0 * np.pi]])
+    angle = np.where(angle_rad < az_sorted[0], angle_rad + 2.0 * np.pi, angle_rad)
+    rows = np.interp(angle.ravel(), az_ext, np.arange(len(az_ext), dtype=np.float64)).reshape(angle.shape)
+    cols = (range_m - scan.range_offset_m) / scan.resolution_m - 0.5
+    cols = np.where(range_m > scan.max_range_m, -10.0, cols)
+    return cols.astype(np.float32), rows.astype(np.float32), order
+
+
+def remap_polar(power: np.ndarray, order: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Bilinear samples of ``power (A, R)`` at the maps of :func:`polar_sample_maps` (0 outside)."""
+    src = power[order]
+    src = np.concatenate([src, src[:1]], axis=0)
+    if src.dtype not in (np.uint8, np.uint16, np.float32):
+        src = src.astype(np.float32)
+    return cv2.remap(src, cols, rows, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+
+
 class PolarToCartesian:
     """Polar→Cartesian resampler onto the DESIGN grid, bilinear, with cached sampling maps.
 
@@ -223,16 +252,8 @@ class PolarToCartesian:
         if hit is not None:
             self._cache.move_to_end(key)
             return hit
-        order = np.argsort(az, kind="stable")
-        az_sorted = az[order]
-        # Fractional row in the sorted, wrap-padded power image: rows 0..A-1 are the sorted
-        # azimuths, row A repeats row 0 one turn later.
-        az_ext = np.concatenate([az_sorted, [az_sorted[0] + 2.0 * np.pi]])
-        angle = np.where(self._angle < az_sorted[0], self._angle + 2.0 * np.pi, self._angle)
-        rows = np.interp(angle.ravel(), az_ext, np.arange(len(az_ext), dtype=np.float64)).reshape(angle.shape)
-        cols = (self._range - scan.range_offset_m) / scan.resolution_m - 0.5
-        cols = np.where(self._range > scan.max_range_m, -10.0, cols)
-        result = (cols.astype(np.float32), rows.astype(np.float32), order)
+        cols, rows, order = polar_sample_maps(scan, self._range, self._angle)
+        result = (cols, rows, order)
         self._cache[key] = result
         if len(self._cache) > self._cache_size:
             self._cache.popitem(last=False)
@@ -241,13 +262,7 @@ class PolarToCartesian:
     def __call__(self, scan: PolarScan, power: np.ndarray | None = None) -> np.ndarray:
         """Cartesian image ``(size_px, size_px)`` in the dtype of ``power`` (default: the scan's)."""
         map_x, map_y, order = self.maps(scan)
-        src = scan.power if power is None else power
-        src = src[order]
-        src = np.concatenate([src, src[:1]], axis=0)
-        if src.dtype not in (np.uint8, np.uint16, np.float32):
-            src = src.astype(np.float32)
-        return cv2.remap(src, map_x, map_y, interpolation=cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        return remap_polar(scan.power if power is None else power, order, map_x, map_y)
 
 
 def polar_to_cartesian(scan: PolarScan, size_px: int, resolution_m: float) -> np.ndarray:

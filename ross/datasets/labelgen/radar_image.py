@@ -9,12 +9,11 @@ azimuth nearest to ``q``'s angle), so the image shows the scene as seen from the
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from ross.datasets.labelgen.timing import Trajectory
 from ross.geometry import angle_distance, invert
-from ross.sensors.navtech import PolarScan, PolarToCartesian, grid_coordinates
+from ross.sensors.navtech import PolarScan, PolarToCartesian, grid_coordinates, polar_sample_maps, remap_polar
 
 
 class RadarImager:
@@ -48,15 +47,9 @@ class RadarImager:
         rel = Ta_inv @ T0  # (A, 4, 4): stamp frame -> azimuth a's frame
         M = rel[nearest]  # (P, 4, 4)
         p = np.einsum("pij,jp->pi", M[:, :3, :], self._xy1)
-        rng = np.hypot(p[:, 0], p[:, 1])
-        ang = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2.0 * np.pi)
-        az_ext = np.concatenate([az_sorted, [az_sorted[0] + 2.0 * np.pi]])
-        ang = np.where(ang < az_sorted[0], ang + 2.0 * np.pi, ang)
-        rows = np.interp(ang, az_ext, np.arange(A + 1, dtype=np.float64))
-        cols = (rng - scan.range_offset_m) / scan.resolution_m - 0.5
-        cols = np.where(rng > scan.max_range_m, -10.0, cols)
-        src = np.concatenate([power[order], power[order][:1]], axis=0)
         shape = (self.size_px, self.size_px)
-        return cv2.remap(src, cols.reshape(shape).astype(np.float32), rows.reshape(shape).astype(np.float32),
-                         interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        rng = np.hypot(p[:, 0], p[:, 1]).reshape(shape)
+        ang = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2.0 * np.pi).reshape(shape)
+        cols, rows, order = polar_sample_maps(scan, rng, ang)
+        return remap_polar(power, order, cols, rows)
 
