@@ -13,16 +13,7 @@ Messages (see :mod:`ross.sensors.rosbag_types` for the typestores):
 * IMU ``sensor_msgs/msg/Imu``: angular_velocity (rad/s) and linear_acceleration (m/s²);
   orientation unknown (``orientation_covariance[0] = -1``).
 * RADAR ``ross_navtech_msgs/msg/RadarFftData16``, one message per azimuth, Navtech's ROS
-  driver FFT-data layout with uint16 data::
-
-      std_msgs/Header header      # stamp = time of this azimuth; frame_id = radar frame
-      float32 angle               # degrees, clockwise as Navtech counts: azimuth * 360 / encoder_size
-      uint16 azimuth              # encoder count, clockwise, 0 .. encoder_size - 1
-      uint16 sweep_counter        # per-azimuth message counter (wraps at 65536)
-      uint32 ntp_seconds          # time of this azimuth: whole UNIX seconds
-      uint32 ntp_split_seconds    # time of this azimuth: nanoseconds within the second
-      uint16[] data               # power per range bin, bin 0 (nearest) first
-
+  driver FFT-data layout with uint16 data (definition: :data:`ross.sensors.rosbag_types.NAVTECH_MSGDEF`).
   The reader also accepts Navtech's own driver messages (any type with ``azimuth`` and
   ``data``; time from ``ntp_seconds/ntp_split_seconds`` or else the header stamp; uint8 data
   gives a uint8 scan).
