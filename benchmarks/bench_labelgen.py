@@ -10,7 +10,9 @@
     python benchmarks/bench_labelgen.py [--preset quick|default] [--raw DIR] [--points 10000000]
 
 Two 10 M-point clouds for the vote: the twin's deskewed sweeps repeated along x (dense: many
-points per voxel) and uniform random points (nearly one point per voxel).
+points per voxel) and uniform random points (nearly one point per voxel). Beside each vote the
+benchmark times a floor: one pass that only packs every point's voxel key (what any grouping
+must do at least), so the reachable speed-up over Open3D is visible in the same run.
 """
 
 from __future__ import annotations
@@ -102,6 +104,30 @@ def uniform_cloud(n_points: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     return xyz, rng.choice(np.array([3, 4, 19], np.uint16), n_points)
 
 
+def key_pass_s(xyz: np.ndarray, lab: np.ndarray, voxel_m: float, repeats: int = 2) -> float:
+    """Seconds of the least that any voxel grouping of these points must do: one pass that packs
+    each point's voxel key (no grouping; the output array is allocated and touched beforehand)."""
+    import numba as nb
+
+    from ross.datasets.labelgen.voxels import ID_TO_INDEX, _pack
+
+    @nb.njit(nogil=True)
+    def keys_into(out, xyz, labels, lut, inv_voxel):
+        for i in range(xyz.shape[0]):
+            key, _, _, _ = _pack(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel,
+                                 np.int64(lut[labels[i]]))
+            out[i] = key
+
+    out = np.zeros(len(xyz), dtype=np.int64)
+    keys_into(out[:10], xyz[:10], lab[:10], ID_TO_INDEX, 1.0 / voxel_m)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        keys_into(out, xyz, lab, ID_TO_INDEX, 1.0 / voxel_m)
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
 def bench_vote(xyz: np.ndarray, lab: np.ndarray, repeats: int = 2) -> dict:
     from ross.datasets.labelgen.voxels import voxel_vote
 
@@ -111,7 +137,7 @@ def bench_vote(xyz: np.ndarray, lab: np.ndarray, repeats: int = 2) -> dict:
         t0 = time.perf_counter()
         vmap = voxel_vote(xyz, lab, 0.2)
         times.append(time.perf_counter() - t0)
-    out = {"points": len(xyz), "voxels": len(vmap), "ross_vote_s": min(times)}
+    out = {"points": len(xyz), "voxels": len(vmap), "ross_vote_s": min(times), "key_pass_s": key_pass_s(xyz, lab, 0.2)}
     try:
         import open3d as o3d
     except Exception as e:  # ImportError, or a missing system library (libusb)
@@ -149,10 +175,11 @@ def main() -> None:
             xyz, lab = make()
             v = bench_vote(xyz, lab)
             print(f"[vote:{name}] {v['points']:,} points -> {v['voxels']:,} voxels at 0.2 m: "
-                  f"ross voxel_vote {v['ross_vote_s']:.3f} s")
+                  f"ross voxel_vote {v['ross_vote_s']:.3f} s; floor (the key pass alone) {v['key_pass_s']:.3f} s")
             if "speedup" in v:
                 print(f"[vote:{name}] open3d {v['open3d_version']} voxel_down_sample {v['open3d_voxel_down_sample_s']:.3f} s "
-                      f"({v['open3d_voxels']:,} voxels) -> ross is {v['speedup']:.1f}x faster (goal >= 20x)")
+                      f"({v['open3d_voxels']:,} voxels) -> ross is {v['speedup']:.1f}x faster (goal >= 20x); "
+                      f"the key pass alone is {v['open3d_voxel_down_sample_s'] / v['key_pass_s']:.1f}x faster")
             else:
                 print(f"[vote:{name}] open3d {v['open3d']}")
             del xyz, lab

@@ -84,12 +84,33 @@ def se2(x: float, y: float, yaw: float) -> np.ndarray:
     return T
 
 
-def interpolate_poses(times_us: np.ndarray, poses: np.ndarray, query_us: np.ndarray) -> np.ndarray:
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``(M, 3, 3)`` of unit quaternions ``q (M, 4)`` in scipy's ``(x, y, z, w)`` order."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    R = np.empty((len(q), 3, 3))
+    R[:, 0, 0] = 1.0 - 2.0 * (yy + zz)
+    R[:, 0, 1] = 2.0 * (xy - wz)
+    R[:, 0, 2] = 2.0 * (xz + wy)
+    R[:, 1, 0] = 2.0 * (xy + wz)
+    R[:, 1, 1] = 1.0 - 2.0 * (xx + zz)
+    R[:, 1, 2] = 2.0 * (yz - wx)
+    R[:, 2, 0] = 2.0 * (xz - wy)
+    R[:, 2, 1] = 2.0 * (yz + wx)
+    R[:, 2, 2] = 1.0 - 2.0 * (xx + yy)
+    return R
+
+
+def interpolate_poses(times_us: np.ndarray, poses: np.ndarray, query_us: np.ndarray,
+                      quats: np.ndarray | None = None) -> np.ndarray:
     """Poses ``(M, 4, 4)`` at ``query_us (M,)`` from a trajectory ``poses (N, 4, 4)`` at ``times_us (N,)``.
 
     Rotation by slerp, translation linearly, between the two bracketing samples (vectorised
-    over the queries; only the bracketing samples are converted to quaternions). Queries
-    outside ``[times_us[0], times_us[-1]]`` raise :class:`RossDataError` (no extrapolation).
+    over the queries). ``quats (N, 4)``, the poses' rotations as quaternions (``x, y, z, w``),
+    may be passed by callers that query one trajectory often; otherwise only the bracketing
+    samples are converted. Queries outside ``[times_us[0], times_us[-1]]`` raise
+    :class:`RossDataError` (no extrapolation).
     """
     times_us = np.asarray(times_us, dtype=np.int64)
     query = np.atleast_1d(np.asarray(query_us, dtype=np.int64))
@@ -103,20 +124,24 @@ def interpolate_poses(times_us: np.ndarray, poses: np.ndarray, query_us: np.ndar
     i0 = np.clip(np.searchsorted(times_us, query, side="right") - 1, 0, len(times_us) - 2)
     span = (times_us[i0 + 1] - times_us[i0]).astype(np.float64)
     alpha = (query - times_us[i0]).astype(np.float64) / span
-    used, inverse = np.unique(np.concatenate([i0, i0 + 1]), return_inverse=True)
-    quats = Rotation.from_matrix(poses[used, :3, :3]).as_quat()
-    q0, q1 = quats[inverse[: len(query)]], quats[inverse[len(query):]]
-    dot = np.sum(q0 * q1, axis=1)
+    if quats is None:
+        used, inverse = np.unique(np.concatenate([i0, i0 + 1]), return_inverse=True)
+        q_used = Rotation.from_matrix(poses[used, :3, :3]).as_quat()
+        q0, q1 = q_used[inverse[: len(query)]], q_used[inverse[len(query):]]
+    else:
+        q0, q1 = quats[i0], quats[i0 + 1]
+    dot = np.einsum("ij,ij->i", q0, q1)
     q1 = np.where(dot[:, None] < 0, -q1, q1)  # the shorter arc
-    theta = np.arccos(np.clip(np.abs(dot), -1.0, 1.0))
+    theta = np.arccos(np.minimum(np.abs(dot), 1.0))
     sin_theta = np.sin(theta)
     small = sin_theta < 1e-9
     safe = np.where(small, 1.0, sin_theta)
     w0 = np.where(small, 1.0 - alpha, np.sin((1.0 - alpha) * theta) / safe)
     w1 = np.where(small, alpha, np.sin(alpha * theta) / safe)
     q = w0[:, None] * q0 + w1[:, None] * q1
-    out = np.tile(np.eye(4), (len(query), 1, 1))
-    out[:, :3, :3] = Rotation.from_quat(q / np.linalg.norm(q, axis=1, keepdims=True)).as_matrix()
+    out = np.zeros((len(query), 4, 4))
+    out[:, 3, 3] = 1.0
+    out[:, :3, :3] = quat_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
     t0, t1 = poses[i0, :3, 3], poses[i0 + 1, :3, 3]
     out[:, :3, 3] = t0 + alpha[:, None] * (t1 - t0)
     return out

@@ -8,7 +8,7 @@ import pytest
 
 from ross.datasets.labelgen.projection import ProjectionConfig, label_image, voxels_in_radar_frame
 from ross.datasets.labelgen.timing import Trajectory, deskew_to_world, radar_trajectory
-from ross.datasets.labelgen.voxels import VoxelVote, voxel_vote
+from ross.datasets.labelgen.voxels import VoxelVote, reduce_points, voxel_vote
 from ross.geometry import from_xyz_rpy, invert
 from ross.sensors import lidar as lidar_io
 from ross.sensors.lidar import LidarScan
@@ -46,7 +46,7 @@ def test_majority_ties_go_to_the_smallest_id():
 
 
 def _incremental(pts: np.ndarray, lab: np.ndarray):
-    acc = VoxelVote(0.2, capacity=1024)
+    acc = VoxelVote(0.2, flush_pairs=4)
     for k in range(0, len(lab), 3):
         acc.add(pts[k:k + 3], lab[k:k + 3])
     return acc.vote()
@@ -58,7 +58,7 @@ def test_incremental_vote_equals_one_shot_and_grows():
     pts = rng.uniform(-40, 40, size=(n, 3)) * [1, 1, 0.05]
     lab = rng.choice([1, 3, 4, 19], n)
     one = voxel_vote(pts, lab, 0.2)
-    acc = VoxelVote(0.2, capacity=1024)  # forces several doublings
+    acc = VoxelVote(0.2, flush_pairs=1024)  # forces many compactions
     for k in range(0, n, 30_000):
         acc.add(pts[k:k + 30_000], lab[k:k + 30_000])
     inc = acc.vote()
@@ -77,6 +77,21 @@ def test_incremental_vote_equals_one_shot_and_grows():
         members = np.all(ijk == ref_ijk[s], axis=1)
         ids, counts = np.unique(lab[members], return_counts=True)
         assert ref_lab[s] == ids[np.argmax(counts)]  # np.unique sorts ids: argmax -> smallest on ties
+
+
+def test_incremental_vote_memory_stays_bounded_by_distinct_pairs():
+    # the same 20k labelled points 30 times: the buffer must hold ~distinct pairs, not 30x them
+    rng = np.random.default_rng(2)
+    pts = rng.uniform(-20, 20, size=(20_000, 3)) * [1, 1, 0.05]
+    lab = rng.choice([3, 4, 19], len(pts))
+    distinct = len(reduce_points(pts, lab, 0.2)[0])
+    acc = VoxelVote(0.2, flush_pairs=1024)
+    for _ in range(30):
+        acc.add(pts, lab)
+        assert acc.held_pairs <= 3 * distinct
+    assert acc.num_points == 30 * len(pts)
+    vmap = acc.vote()
+    assert np.all(vmap.support % 30 == 0)  # every voxel's counts were multiplied, none lost
 
 
 def test_one_voxel_lands_on_the_design_pixel_through_the_extrinsics():

@@ -17,13 +17,13 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
-import yaml
 from torch.utils.data import DataLoader
 
 from ross.datasets.radarseg import RadarSegDataset, class_pixel_counts, power_histogram
 from ross.datasets.transforms import BevAugment, Normalization, histogram_stats
 from ross.errors import RossConfigError, RossDataError
 from ross.taxonomy import build_remap
+from ross.yaml_io import read_yaml
 
 SPLITS = ("train", "val", "test")
 HOW_TO_MAKE = (
@@ -146,10 +146,7 @@ class RadarSegDataModule(L.LightningDataModule):
         missing = [k for k in SPLITS if k not in out]
         path = self.root / "splits.yaml"
         if missing and path.is_file():
-            try:
-                from_file = yaml.safe_load(path.read_text()) or {}
-            except yaml.YAMLError as e:
-                raise RossDataError(f"{path}: not valid YAML ({e})") from None
+            from_file = read_yaml(path) or {}
             if not isinstance(from_file, Mapping):
                 raise RossDataError(f"{path}: expected a mapping train/val/test -> sequence names")
             for k in missing:

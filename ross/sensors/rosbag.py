@@ -61,7 +61,8 @@ from ross.sensors.rosbag_types import (
     POINTFIELD_DTYPES,
     typestore,
 )
-from ross.sensors.sequence_folder import Calib, SequenceFolder, read_calib, write_yaml
+from ross.sensors.sequence_folder import Calib, SequenceFolder, read_calib
+from ross.yaml_io import write_yaml
 
 __all__ = [
     "BagTopics",

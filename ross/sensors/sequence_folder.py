@@ -17,14 +17,13 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
-import yaml
+from ross.yaml_io import read_yaml, write_yaml
 
 from ross.errors import RossDataError
 from ross.geometry import require_rigid
@@ -76,16 +75,7 @@ def read_calib(path: str | Path) -> Calib:
     path = Path(path)
     if not path.is_file():
         raise RossDataError(f"{path}: calibration file not found")
-    with open(path) as f:
-        return Calib.from_dict(yaml.safe_load(f) or {}, str(path))
-
-
-def write_yaml(path: Path, data: dict[str, Any]) -> None:
-    """Write YAML atomically (temporary name, then rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        yaml.safe_dump(data, f, sort_keys=False)
-    os.replace(tmp, path)
+    return Calib.from_dict(read_yaml(path) or {}, str(path))
 
 
 def _stamps(folder: Path, suffix: str) -> np.ndarray:
@@ -105,8 +95,7 @@ class SequenceFolder:
         meta = self.path / META
         if not meta.is_file():
             raise RossDataError(f"{self.path}: incomplete sequence (no {META})")
-        with open(meta) as f:
-            self.meta: dict[str, Any] = yaml.safe_load(f) or {}
+        self.meta: dict[str, Any] = read_yaml(meta) or {}
         self.name = self.path.name
         self.calib = read_calib(self.path / "calib.yaml")
         truth_calib = self.path / "truth" / "calib.yaml"

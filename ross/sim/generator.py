@@ -13,13 +13,13 @@ import shutil
 from pathlib import Path
 from typing import Any, Sequence
 
-import yaml
 from omegaconf import DictConfig, OmegaConf
 
 from ross.config import CONF_DIR, compose
 from ross.errors import RossConfigError
 from ross.sensors.poses import read_stamped_poses
-from ross.sensors.sequence_folder import META, write_yaml
+from ross.sensors.sequence_folder import META
+from ross.yaml_io import read_yaml, write_yaml
 from ross.sim.sequence import VERSION, write_sequence
 
 SIM_CONFIG = "sim_config.yaml"
@@ -119,8 +119,7 @@ def _prepare_out_dir(cfg: DictConfig, out: Path) -> None:
     fp = fingerprint(cfg)
     path = out / SIM_CONFIG
     if path.is_file():
-        with open(path) as f:
-            old = yaml.safe_load(f) or {}
+        old = read_yaml(path) or {}
         if old != fp:
             if not bool(cfg.overwrite):
                 changed = sorted(k for k in set(old) | set(fp) if old.get(k) != fp.get(k))

@@ -19,7 +19,6 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Iterator
 
-import yaml
 
 from ross.datasets.h5format import validate_sequence_file
 from ross.datasets.labelgen.config import resolve_labels_config
@@ -27,7 +26,7 @@ from ross.datasets.labelgen.pipeline import SequenceStats, config_hash, process_
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
 from ross.errors import RossConfigError, RossDataError, RossError
-from ross.sensors.sequence_folder import write_yaml
+from ross.yaml_io import read_yaml, write_yaml
 
 LOCK_NAME = ".labels.lock"
 
@@ -218,8 +217,7 @@ def raw_is_complete(raw_dir: Path) -> bool:
     splits = raw_dir / "splits.yaml"
     if not splits.is_file():
         return False
-    with open(splits) as f:
-        data = yaml.safe_load(f) or {}
+    data = read_yaml(splits) or {}
     names = [s for v in data.values() for s in (v or [])]
     return bool(names) and all((raw_dir / s / "meta.yaml").is_file() for s in names)
 

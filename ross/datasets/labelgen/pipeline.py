@@ -273,7 +273,7 @@ class _WindowMaps:
             self.held.append((span, *pairs))
         while self.held and self.held[0][0][1] < t0:
             self.held.popleft()
-        vote = VoxelVote(self.voxel_m, capacity=2 * sum(len(h[1]) for h in self.held) + 1024)
+        vote = VoxelVote(self.voxel_m)
         for span, keys, counts, sums in self.held:
             if span[1] >= t0 and span[0] <= t1:
                 vote.add_pairs(keys, counts, sums)

@@ -26,13 +26,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba as nb
 import numpy as np
 from scipy import ndimage
 
 from ross.datasets.labelgen.timing import Trajectory
 from ross.datasets.labelgen.voxels import ID_TO_INDEX, INDEX_TO_ID, VoxelMap
 from ross.errors import RossConfigError
-from ross.geometry import angle_distance, invert
+from ross.geometry import invert
 from ross.sensors.navtech import PolarScan, grid_coordinates, xy_to_pixel
 from ross.taxonomy import GROUND, rellis_id
 
@@ -89,27 +90,56 @@ def voxels_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Trajector
     idx = vmap.near(T0[0, 3], T0[1, 3], half * 1.05 + 1.0)
     if len(idx) == 0:
         return np.zeros((0, 3), np.float32), np.zeros(0, np.uint8)
-    world = vmap.centres(idx, centroid=centroid)
-    T0_inv = invert(T0)
-    p = world @ T0_inv[:3, :3].T + T0_inv[:3, 3]
-    near = (np.abs(p[:, 0]) <= half + resolution_m) & (np.abs(p[:, 1]) <= half + resolution_m)
-    p, world, labels = p[near], world[near], vmap.label[idx[near]]
-    if per_azimuth_pose and len(p):
+    if per_azimuth_pose:
         az = np.asarray(scan.azimuth_rad, dtype=np.float64)
         order = np.argsort(az, kind="stable")
+        T_inv = invert(radar_traj.at(np.asarray(scan.azimuth_time_us, dtype=np.int64)))[order, :3, :]
         az_sorted = az[order]
-        ang = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2.0 * np.pi)
-        j = np.searchsorted(az_sorted, ang)
-        lo = (j - 1) % len(az_sorted)
-        hi = j % len(az_sorted)
-        d_lo = angle_distance(ang, az_sorted[lo])
-        d_hi = angle_distance(ang, az_sorted[hi])
-        nearest = order[np.where(d_lo <= d_hi, lo, hi)]
-        T_inv = invert(radar_traj.at(np.asarray(scan.azimuth_time_us, dtype=np.int64)))
-        R = T_inv[nearest, :3, :3]
-        t = T_inv[nearest, :3, 3]
-        p = np.einsum("nij,nj->ni", R, world) + t
-    return p.astype(np.float32), labels
+    else:
+        T_inv, az_sorted = np.zeros((0, 3, 4)), np.zeros(0)
+    p, kept = _to_radar_frame(vmap.centres(centroid=centroid), idx, invert(T0)[:3, :], half + resolution_m,
+                              az_sorted, np.ascontiguousarray(T_inv))
+    return p, vmap.label[kept]
+
+
+@nb.njit(cache=True, nogil=True)
+def _to_radar_frame(world, idx, T0_inv, lim, az_sorted, T_inv):
+    """World positions ``world[idx]`` -> radar frame through ``T0_inv (3, 4)``, keeping those with
+    ``|x|, |y| <= lim``; with azimuths (sorted, ``T_inv (A, 3, 4)`` in the same order) each point
+    is then moved by the inverse pose of the azimuth nearest its bearing."""
+    n = len(idx)
+    out = np.empty((n, 3), dtype=np.float32)
+    kept = np.empty(n, dtype=np.int64)
+    na = len(az_sorted)
+    two_pi = 2.0 * np.pi
+    m = 0
+    for k in range(n):
+        i = idx[k]
+        wx, wy, wz = world[i, 0], world[i, 1], world[i, 2]
+        x = T0_inv[0, 0] * wx + T0_inv[0, 1] * wy + T0_inv[0, 2] * wz + T0_inv[0, 3]
+        y = T0_inv[1, 0] * wx + T0_inv[1, 1] * wy + T0_inv[1, 2] * wz + T0_inv[1, 3]
+        if abs(x) > lim or abs(y) > lim:
+            continue
+        z = T0_inv[2, 0] * wx + T0_inv[2, 1] * wy + T0_inv[2, 2] * wz + T0_inv[2, 3]
+        if na > 0:
+            ang = np.arctan2(y, x)
+            if ang < 0.0:
+                ang += two_pi
+            j = np.searchsorted(az_sorted, ang)
+            lo, hi = (j - 1) % na, j % na
+            d_lo = ang - az_sorted[lo] + np.pi
+            d_lo = abs(d_lo - two_pi * np.floor(d_lo / two_pi) - np.pi)
+            d_hi = ang - az_sorted[hi] + np.pi
+            d_hi = abs(d_hi - two_pi * np.floor(d_hi / two_pi) - np.pi)
+            a = lo if d_lo <= d_hi else hi
+            R = T_inv[a]
+            x = R[0, 0] * wx + R[0, 1] * wy + R[0, 2] * wz + R[0, 3]
+            y = R[1, 0] * wx + R[1, 1] * wy + R[1, 2] * wz + R[1, 3]
+            z = R[2, 0] * wx + R[2, 1] * wy + R[2, 2] * wz + R[2, 3]
+        out[m, 0], out[m, 1], out[m, 2] = x, y, z
+        kept[m] = i
+        m += 1
+    return out[:m], kept[:m]
 
 
 def label_image(points_radar: np.ndarray, labels: np.ndarray, size_px: int, resolution_m: float,

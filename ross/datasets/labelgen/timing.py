@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ross.errors import RossDataError
 from ross.geometry import interpolate_poses, invert
@@ -32,6 +33,7 @@ class Trajectory:
             raise RossDataError("trajectory times are not strictly increasing")
         if not np.all(np.isfinite(self.poses)):
             raise RossDataError("trajectory holds non-finite poses")
+        self._quat_cache: np.ndarray | None = None
 
     @property
     def start_us(self) -> int:
@@ -50,7 +52,13 @@ class Trajectory:
         lo = max(int(np.searchsorted(self.t_us, q.min(), side="right")) - 1, 0)
         hi = min(int(np.searchsorted(self.t_us, q.max(), side="left")) + 1, len(self.t_us))
         hi = max(hi, lo + 2)
-        return interpolate_poses(self.t_us[lo:hi], self.poses[lo:hi], q)
+        return interpolate_poses(self.t_us[lo:hi], self.poses[lo:hi], q, quats=self._quats()[lo:hi])
+
+    def _quats(self) -> np.ndarray:
+        """The rotations as quaternions ``(N, 4)``, converted once (queries are many and small)."""
+        if self._quat_cache is None:
+            self._quat_cache = Rotation.from_matrix(self.poses[:, :3, :3]).as_quat()
+        return self._quat_cache
 
     def compose_right(self, T: np.ndarray) -> "Trajectory":
         """The trajectory of a rigidly attached sensor: ``T_world_b = T_world_a @ T`` (``T = T_a_b``)."""

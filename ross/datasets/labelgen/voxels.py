@@ -1,8 +1,9 @@
 """Accumulation of labelled world-frame points into per-voxel label counts, and the voxel vote.
 
 Memory is bounded by the number of distinct (voxel, label) pairs, never by the number of
-points: :class:`VoxelVote` keeps an open-addressing hash table (numba) from a packed
-``(ix, iy, iz, label)`` key to a uint32 count and is fed scan by scan. :meth:`VoxelVote.vote`
+points: points become packed ``(ix, iy, iz, label)`` keys, which are counted in two bucketed
+passes (a counting sort by square tile, then a cache-resident open-addressing hash table per
+bucket, numba); :class:`VoxelVote` is fed sweep by sweep and compacts its buffer the same way. :meth:`VoxelVote.vote`
 turns it into a :class:`VoxelMap`: one label per voxel, the most frequent label of the voxel's
 points; **ties go to the smallest RELLIS-3D id**. Label 0 (void / unknown) never votes.
 
@@ -28,8 +29,6 @@ ID_TO_INDEX[INDEX_TO_ID] = np.arange(len(INDEX_TO_ID), dtype=np.uint8)
 
 XY_BITS, Z_BITS, LABEL_BITS = 22, 14, 5
 XY_OFF, Z_OFF = 1 << (XY_BITS - 1), 1 << (Z_BITS - 1)
-EMPTY = np.int64(-1)
-
 
 
 @nb.njit(cache=True, nogil=True)
@@ -39,38 +38,70 @@ def _bucket(ix: np.int64, iy: np.int64, tile_shift: int, bmask: np.int64) -> np.
 
 
 @nb.njit(cache=True, nogil=True)
+def _key_bucket(key: np.int64, tile_shift: int, bmask: np.int64) -> np.int64:
+    """:func:`_bucket` of a packed pair key."""
+    ix = key >> (XY_BITS + Z_BITS + LABEL_BITS)
+    iy = (key >> (Z_BITS + LABEL_BITS)) & np.int64((1 << XY_BITS) - 1)
+    return _bucket(ix, iy, tile_shift, bmask)
+
+
+@nb.njit(cache=True, nogil=True)
 def _slot(key: np.int64, mask: np.int64) -> np.int64:
     h = np.uint64(key) * np.uint64(0x9E3779B97F4A7C15)
     return np.int64(h >> np.uint64(20)) & mask
 
 
 @nb.njit(cache=True, nogil=True)
-def _reduce(keys, frac, buckets, nbuckets, vote):
-    """Count points per (voxel, label) bucket by bucket with a small cache-resident hash table.
+def _pack(fx: float, fy: float, fz: float, li: np.int64):
+    """Voxel coordinates (voxel units, world frame) -> ``(pair key, in-voxel fractions)``; key -1
+    when the point lies outside the key's range or is not finite."""
+    gx = fx + XY_OFF
+    gy = fy + XY_OFF
+    gz = fz + Z_OFF
+    if not (gx >= 0.0 and gx < (1 << XY_BITS) and gy >= 0.0 and gy < (1 << XY_BITS)
+            and gz >= 0.0 and gz < (1 << Z_BITS)):
+        return np.int64(-1), 0.0, 0.0, 0.0
+    ix, iy, iz = np.int64(gx), np.int64(gy), np.int64(gz)  # truncation == floor: all >= 0
+    key = (((ix << XY_BITS) | iy) << (Z_BITS + LABEL_BITS)) | (iz << LABEL_BITS) | li
+    return key, gx - ix, gy - iy, gz - iz
 
-    ``vote=False``: returns the distinct pairs ``(pair_key, count, frac_sum (M, 3))``. ``vote=True``:
-    one entry per voxel ``(voxel_key << 5 | best_label, count, frac_sum)``, best = most points,
-    ties -> smallest label index; ``frac_sum`` sums the in-voxel positions of the best label's points.
+
+@nb.njit(cache=True, nogil=True)
+def _reduce(keys, weights, sums, tile_shift, nbuckets, vote):
+    """Distinct (voxel, label) pairs of ``keys`` (-1 = skip), bucket by bucket in cache-sized tables.
+
+    ``weights`` (uint32, or empty: 1 each) and ``sums (N, 3)`` are the entries' point counts and
+    in-voxel position sums. ``vote=False``: returns the pairs ``(pair_key, count, frac_sum)``;
+    ``vote=True``: one entry per voxel ``(voxel_key << 5 | best_label, count, frac_sum)``, best =
+    most points, ties -> smallest label index, ``frac_sum`` of the best label's points.
     """
     n = keys.shape[0]
-    # counting sort of the points by bucket
+    unit = weights.shape[0] == 0
+    bmask = np.int64(nbuckets - 1)
     hist = np.zeros(nbuckets + 1, dtype=np.int64)
     for i in range(n):
         if keys[i] != -1:
-            hist[buckets[i] + 1] += 1
+            hist[_key_bucket(keys[i], tile_shift, bmask) + 1] += 1
     for b in range(nbuckets):
         hist[b + 1] += hist[b]
     total = hist[nbuckets]
     sorted_keys = np.empty(total, dtype=np.int64)
-    sorted_frac = np.empty((total, 3), dtype=np.float32)
+    sorted_w = np.empty(0 if unit else total, dtype=np.uint32)
+    sorted_sums = np.empty((total, 3), dtype=np.float32)
     fill = hist[:-1].copy()
     for i in range(n):
-        if keys[i] != -1:
-            b = buckets[i]
-            sorted_keys[fill[b]] = keys[i]
-            sorted_frac[fill[b]] = frac[i]
-            fill[b] += 1
-    return _reduce_sorted(sorted_keys, sorted_frac, hist, nbuckets, vote)
+        key = keys[i]
+        if key != -1:
+            b = _key_bucket(key, tile_shift, bmask)
+            j = fill[b]
+            sorted_keys[j] = key
+            if not unit:
+                sorted_w[j] = weights[i]
+            sorted_sums[j, 0] = sums[i, 0]
+            sorted_sums[j, 1] = sums[i, 1]
+            sorted_sums[j, 2] = sums[i, 2]
+            fill[b] = j + 1
+    return _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -90,18 +121,10 @@ def _vote_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
         li = lut[lab]
         if li == 0 or li == 255:
             continue
-        fx = xyz[i, 0] * inv_voxel
-        fy = xyz[i, 1] * inv_voxel
-        fz = xyz[i, 2] * inv_voxel
-        if not (np.isfinite(fx) and np.isfinite(fy) and np.isfinite(fz)):
+        key, _, _, _ = _pack(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, np.int64(li))
+        if key == -1:
             return np.empty(0, np.int64), np.empty(0, np.uint32), np.empty((0, 3), np.float32), i
-        ix = np.int64(np.floor(fx)) + XY_OFF
-        iy = np.int64(np.floor(fy)) + XY_OFF
-        iz = np.int64(np.floor(fz)) + Z_OFF
-        if ix < 0 or ix >= (1 << XY_BITS) or iy < 0 or iy >= (1 << XY_BITS) or iz < 0 or iz >= (1 << Z_BITS):
-            return np.empty(0, np.int64), np.empty(0, np.uint32), np.empty((0, 3), np.float32), i
-        b = _bucket(ix, iy, tile_shift, bmask)
-        hist[b + 1] += 1
+        hist[_key_bucket(key, tile_shift, bmask) + 1] += 1
     for b in range(nbuckets):
         hist[b + 1] += hist[b]
     total = hist[nbuckets]
@@ -115,55 +138,60 @@ def _vote_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
         li = lut[lab]
         if li == 0 or li == 255:
             continue
-        fx = xyz[i, 0] * inv_voxel
-        fy = xyz[i, 1] * inv_voxel
-        fz = xyz[i, 2] * inv_voxel
-        gx, gy, gz = np.floor(fx), np.floor(fy), np.floor(fz)
-        ix = np.int64(gx) + XY_OFF
-        iy = np.int64(gy) + XY_OFF
-        iz = np.int64(gz) + Z_OFF
-        b = _bucket(ix, iy, tile_shift, bmask)
+        key, ax, ay, az = _pack(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, np.int64(li))
+        b = _key_bucket(key, tile_shift, bmask)
         j = fill[b]
-        sorted_keys[j] = (((ix << XY_BITS) | iy) << (Z_BITS + LABEL_BITS)) | (iz << LABEL_BITS) | np.int64(li)
-        sorted_frac[j, 0] = fx - gx
-        sorted_frac[j, 1] = fy - gy
-        sorted_frac[j, 2] = fz - gz
+        sorted_keys[j] = key
+        sorted_frac[j, 0] = ax
+        sorted_frac[j, 1] = ay
+        sorted_frac[j, 2] = az
         fill[b] = j + 1
-    k, c, sm = _reduce_sorted(sorted_keys, sorted_frac, hist, nbuckets, vote)
+    k, c, sm = _reduce_sorted(sorted_keys, np.empty(0, np.uint32), sorted_frac, hist, nbuckets, vote)
     return k, c, sm, -1
 
 
 @nb.njit(cache=True, nogil=True)
-def _reduce_sorted(sorted_keys, sorted_frac, hist, nbuckets, vote):
-    """The per-bucket counting of :func:`_reduce` over keys already grouped by bucket."""
+def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
+    """The per-bucket counting of :func:`_reduce` over entries already grouped by bucket.
+
+    Per bucket, an open-addressing table (twice the bucket's entries, so it stays in cache)
+    counts the pairs; the slots used are listed, so emptying the table costs the pairs, not the
+    table. The output overwrites the input arrays from the front (a bucket's output never
+    outruns the entries already read): no second set of N-sized arrays is touched; when few
+    entries remain, the output is copied out so that it does not pin the input's memory.
+    """
     total = hist[nbuckets]
-    out_keys = np.empty(total, dtype=np.int64)
-    out_counts = np.empty(total, dtype=np.uint32)
-    out_sums = np.empty((total, 3), dtype=np.float32)
-    m = 0
+    unit = sorted_w.shape[0] == 0
+    out_keys = sorted_keys
+    out_counts = np.empty(total, dtype=np.uint32) if unit else sorted_w
+    out_sums = sorted_sums
+    biggest = 1
+    for b in range(nbuckets):
+        biggest = max(biggest, hist[b + 1] - hist[b])
     cap = 1024
+    while cap < 2 * biggest:
+        cap *= 2
     tkeys = np.full(cap, np.int64(-1))
     tcounts = np.zeros(cap, dtype=np.uint32)
     tsums = np.zeros((cap, 3), dtype=np.float32)
+    tused = np.empty(cap, dtype=np.int64)
+    if vote:  # best label per voxel: a second table keyed by voxel, fed the bucket's pairs
+        vkeys = np.full(cap, np.int64(-1))
+        vcount = np.zeros(cap, dtype=np.uint32)
+        vpair = np.zeros(cap, dtype=np.int64)  # the winning pair's slot in the first table
+        vused = np.empty(cap, dtype=np.int64)
     lab_mask = np.int64((1 << LABEL_BITS) - 1)
-    vkeys = np.full(1, np.int64(-1))
-    vbest = np.zeros(1, dtype=np.int64)
-    vcount = np.zeros(1, dtype=np.uint32)
-    vsum = np.zeros((1, 3), dtype=np.float32)
+    m = 0
     for b in range(nbuckets):
         lo = hist[b]
         hi = hist[b + 1]
         if hi == lo:
             continue
-        need = 1024
-        while need < 2 * (hi - lo):
-            need *= 2
-        if need > cap:
-            cap = need
-            tkeys = np.full(cap, np.int64(-1))
-            tcounts = np.zeros(cap, dtype=np.uint32)
-            tsums = np.zeros((cap, 3), dtype=np.float32)
-        mask = np.int64(need - 1)
+        size = 1024
+        while size < 2 * (hi - lo):
+            size *= 2
+        mask = np.int64(size - 1)
+        nused = 0
         prev = np.int64(-2)
         prev_s = np.int64(0)
         for j in range(lo, hi):
@@ -180,102 +208,66 @@ def _reduce_sorted(sorted_keys, sorted_frac, hist, nbuckets, vote):
                         tsums[s, 0] = 0.0
                         tsums[s, 1] = 0.0
                         tsums[s, 2] = 0.0
+                        tused[nused] = s
+                        nused += 1
                         break
                     s = (s + 1) & mask
                 prev = key
                 prev_s = s
-            tcounts[prev_s] += 1
-            tsums[prev_s, 0] += sorted_frac[j, 0]
-            tsums[prev_s, 1] += sorted_frac[j, 1]
-            tsums[prev_s, 2] += sorted_frac[j, 2]
+            tcounts[prev_s] += np.uint32(1) if unit else sorted_w[j]
+            tsums[prev_s, 0] += sorted_sums[j, 0]
+            tsums[prev_s, 1] += sorted_sums[j, 1]
+            tsums[prev_s, 2] += sorted_sums[j, 2]
         if not vote:
-            for s in range(need):
-                if tkeys[s] != -1:
-                    out_keys[m] = tkeys[s]
-                    out_counts[m] = tcounts[s]
-                    out_sums[m] = tsums[s]
-                    m += 1
-                    tkeys[s] = -1
-        else:
-            # best label per voxel: a second table keyed by voxel, fed the bucket's pairs
-            if len(vkeys) < need:
-                vkeys = np.full(need, np.int64(-1))
-                vbest = np.zeros(need, dtype=np.int64)
-                vcount = np.zeros(need, dtype=np.uint32)
-                vsum = np.zeros((need, 3), dtype=np.float32)
-            for s in range(need):
-                key = tkeys[s]
-                if key == -1:
-                    continue
+            for u in range(nused):
+                s = tused[u]
+                out_keys[m] = tkeys[s]
+                out_counts[m] = tcounts[s]
+                out_sums[m] = tsums[s]
+                m += 1
                 tkeys[s] = -1
-                c = tcounts[s]
-                vkey = key & ~lab_mask
-                li = key & lab_mask
-                s2 = _slot(vkey, mask)
-                while True:
-                    k2 = vkeys[s2]
-                    if k2 == vkey:
-                        if c > vcount[s2] or (c == vcount[s2] and li < vbest[s2]):
-                            vcount[s2] = c
-                            vbest[s2] = li
-                            vsum[s2] = tsums[s]
-                        break
-                    if k2 == -1:
-                        vkeys[s2] = vkey
+            continue
+        nv = 0
+        for u in range(nused):
+            s = tused[u]
+            key = tkeys[s]
+            c = tcounts[s]
+            vkey = key & ~lab_mask
+            s2 = _slot(vkey, mask)
+            while True:
+                k2 = vkeys[s2]
+                if k2 == vkey:
+                    # most points; ties -> smallest label index (the key's low bits)
+                    if c > vcount[s2] or (c == vcount[s2] and key < tkeys[vpair[s2]]):
                         vcount[s2] = c
-                        vbest[s2] = li
-                        vsum[s2] = tsums[s]
-                        break
-                    s2 = (s2 + 1) & mask
-            for s2 in range(need):
-                if vkeys[s2] != -1:
-                    out_keys[m] = vkeys[s2] | vbest[s2]
-                    out_counts[m] = vcount[s2]
-                    out_sums[m] = vsum[s2]
-                    m += 1
-                    vkeys[s2] = -1
+                        vpair[s2] = s
+                    break
+                if k2 == -1:
+                    vkeys[s2] = vkey
+                    vcount[s2] = c
+                    vpair[s2] = s
+                    vused[nv] = s2
+                    nv += 1
+                    break
+                s2 = (s2 + 1) & mask
+        for u in range(nv):
+            s2 = vused[u]
+            s = vpair[s2]
+            out_keys[m] = tkeys[s]
+            out_counts[m] = vcount[s2]
+            out_sums[m] = tsums[s]
+            m += 1
+            vkeys[s2] = -1
+        for u in range(nused):
+            tkeys[tused[u]] = -1
+    if m < total // 2:
+        return out_keys[:m].copy(), out_counts[:m].copy(), out_sums[:m].copy()
     return out_keys[:m], out_counts[:m], out_sums[:m]
 
 
-@nb.njit(cache=True, nogil=True)
-def _merge(pair_keys, pair_counts, pair_sums, keys, counts, sums, used, max_used, start):
-    """Add reduced pairs ``start..`` into the global table; returns ``(used, stop)``."""
-    mask = np.int64(len(keys) - 1)
-    n = pair_keys.shape[0]
-    for i in range(start, n):
-        key = pair_keys[i]
-        s = _slot(key, mask)
-        while True:
-            k = keys[s]
-            if k == key:
-                counts[s] += pair_counts[i]
-                sums[s] += pair_sums[i]
-                break
-            if k == -1:
-                if used >= max_used:
-                    return used, i
-                keys[s] = key
-                counts[s] = pair_counts[i]
-                sums[s] = pair_sums[i]
-                used += 1
-                break
-            s = (s + 1) & mask
-    return used, n
-
-
-@nb.njit(cache=True, nogil=True)
-def _rehash(old_keys, old_counts, old_sums, keys, counts, sums):
-    mask = np.int64(len(keys) - 1)
-    for j in range(len(old_keys)):
-        key = old_keys[j]
-        if key == -1:
-            continue
-        s = _slot(key, mask)
-        while keys[s] != -1:
-            s = (s + 1) & mask
-        keys[s] = key
-        counts[s] = old_counts[j]
-        sums[s] = old_sums[j]
+def num_buckets(n: int) -> int:
+    """Buckets for ``n`` entries: a power of two, ~8192 entries each (per-bucket tables stay in L2)."""
+    return 1 << max(0, int(np.ceil(np.log2(max(1, n // 8192)))))
 
 
 @dataclass
@@ -351,58 +343,75 @@ class VoxelMap:
 class VoxelVote:
     """Incremental per-voxel label counts (memory ~ distinct (voxel, label) pairs, not points).
 
-    Each pair keeps its point count and the sum of its points' in-voxel positions (for the
-    centroid), 24 bytes per pair in a table at most half full.
+    Reduced pairs (from :func:`reduce_points` or a sweep) are appended to one buffer; when the
+    pairs appended since the last compaction outnumber both ``flush_pairs`` and the distinct
+    pairs already held, the buffer is reduced again in place (the bucketed reduction of
+    :func:`voxel_vote`, weighted). So the buffer stays within ~2x the distinct pairs (or
+    ``flush_pairs``) while each merge is a sequential copy, not a random hash-table access.
+    Each pair keeps its point count and the sum of its points' in-voxel positions (24 bytes).
 
     Args:
         voxel_m: voxel edge length (m), > 0.
-        capacity: initial table size (rounded up to a power of two); it doubles when half full.
+        flush_pairs: pending pairs that trigger a compaction (at least the held distinct pairs).
     """
 
-    def __init__(self, voxel_m: float = 0.2, capacity: int = 1 << 20) -> None:
+    def __init__(self, voxel_m: float = 0.2, flush_pairs: int = 1 << 22) -> None:
         if not voxel_m > 0:
             raise RossConfigError(f"voxel size {voxel_m!r} m; expected a positive length")
         self.voxel_m = float(voxel_m)
-        cap = 1 << max(10, int(np.ceil(np.log2(max(capacity, 1024)))))
-        self._keys = np.full(cap, EMPTY, dtype=np.int64)
-        self._counts = np.zeros(cap, dtype=np.uint32)
-        self._sums = np.zeros((cap, 3), dtype=np.float32)
-        self._used = 0
+        self.flush_pairs = max(1, int(flush_pairs))
+        self._keys = np.empty(0, dtype=np.int64)
+        self._counts = np.empty(0, dtype=np.uint32)
+        self._sums = np.empty((0, 3), dtype=np.float32)
+        self._held = 0  # entries in the buffer
+        self._distinct = 0  # of which the first ones are distinct (the last compaction's output)
         self.num_points = 0
 
     @property
-    def num_pairs(self) -> int:
-        """Distinct (voxel, label) pairs held."""
-        return self._used
+    def held_pairs(self) -> int:
+        """Entries in the buffer: the distinct pairs of the last compaction plus those added since."""
+        return self._held
 
     @property
     def nbytes(self) -> int:
+        """Bytes of the buffer."""
         return self._keys.nbytes + self._counts.nbytes + self._sums.nbytes
-
-    def _grow(self) -> None:
-        n = 2 * len(self._keys)
-        keys, counts, sums = np.full(n, EMPTY, dtype=np.int64), np.zeros(n, np.uint32), np.zeros((n, 3), np.float32)
-        _rehash(self._keys, self._counts, self._sums, keys, counts, sums)
-        self._keys, self._counts, self._sums = keys, counts, sums
 
     def add_pairs(self, pair_keys: np.ndarray, pair_counts: np.ndarray, pair_sums: np.ndarray) -> None:
         """Merge reduced ``(pair_key, count, frac_sum)`` arrays (from :func:`reduce_points`)."""
-        start = 0
-        while True:
-            used, stop = _merge(pair_keys, pair_counts, pair_sums, self._keys, self._counts, self._sums,
-                                self._used, len(self._keys) // 2, start)
-            self._used = int(used)
-            if stop >= len(pair_keys):
-                break
-            self._grow()
-            start = int(stop)
+        n = len(pair_keys)
+        if n == 0:
+            return
+        end = self._held + n
+        if end > len(self._keys):
+            cap = max(end, 2 * len(self._keys), 1 << 16)
+            for name in ("_keys", "_counts", "_sums"):
+                old = getattr(self, name)
+                new = np.empty((cap,) + old.shape[1:], dtype=old.dtype)
+                new[: self._held] = old[: self._held]
+                setattr(self, name, new)
+        self._keys[self._held:end] = pair_keys
+        self._counts[self._held:end] = pair_counts
+        self._sums[self._held:end] = pair_sums
+        self._held = end
         self.num_points += int(pair_counts.sum(dtype=np.int64))
+        if self._held - self._distinct > max(self.flush_pairs, self._distinct):
+            self._compact()
+
+    def _reduce_held(self, vote: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = self._held
+        return _reduce(self._keys[:n], self._counts[:n], self._sums[:n], 4, num_buckets(n), vote)
+
+    def _compact(self) -> None:
+        keys, counts, sums = self._reduce_held(vote=False)
+        m = len(keys)
+        self._keys[:m], self._counts[:m], self._sums[:m] = keys, counts, sums
+        self._held = self._distinct = m
 
     def add(self, xyz_world: np.ndarray, labels: np.ndarray) -> None:
         """Count points ``xyz_world (N, 3)`` (world frame, m) with RELLIS ids ``labels (N,)``.
 
-        Label 0 (void) and ids outside RELLIS-3D are not counted. The points are first reduced
-        to distinct (voxel, label) pairs in cache-sized spatial buckets, then merged.
+        Label 0 (void) and ids outside RELLIS-3D are not counted.
         """
         self.add_pairs(*_reduced(xyz_world, labels, self.voxel_m, vote=False))
 
@@ -411,15 +420,8 @@ class VoxelVote:
 
         Voxels whose winning label has fewer than ``min_points`` points are dropped.
         """
-        occupied = self._keys != EMPTY
-        keys, counts, sums = self._keys[occupied], self._counts[occupied], self._sums[occupied]
-        voxel = keys >> LABEL_BITS
-        label_idx = keys & ((1 << LABEL_BITS) - 1)
-        # group by voxel, largest count first, then the smallest label index (= smallest id)
-        order = np.lexsort((label_idx, -counts.astype(np.int64), voxel))
-        keys, counts, sums, voxel = keys[order], counts[order], sums[order], voxel[order]
-        first = np.r_[True, voxel[1:] != voxel[:-1]] if len(voxel) else np.zeros(0, dtype=bool)
-        return _to_map(keys[first], counts[first], sums[first], self.voxel_m, min_points, tile_vox)
+        keys, counts, sums = self._reduce_held(vote=True)
+        return _to_map(keys, counts, sums, self.voxel_m, min_points, tile_vox)
 
 
 def reduce_points(xyz_world: np.ndarray, labels: np.ndarray, voxel_m: float
@@ -436,8 +438,7 @@ def _reduced(xyz_world: np.ndarray, labels: np.ndarray, voxel_m: float, vote: bo
         raise RossDataError(f"voxel vote needs points (N, 3) and labels (N,), got {xyz.shape} and {labels.shape}")
     if labels.dtype.kind not in "iu":
         raise RossDataError(f"labels must be integer RELLIS-3D ids, got dtype {labels.dtype}")
-    nbuckets = 1 << max(0, int(np.ceil(np.log2(max(1, len(xyz) // 8192)))))
-    keys, counts, sums, bad = _vote_points(xyz, labels, ID_TO_INDEX, 1.0 / voxel_m, 4, nbuckets, vote)
+    keys, counts, sums, bad = _vote_points(xyz, labels, ID_TO_INDEX, 1.0 / voxel_m, 4, num_buckets(len(xyz)), vote)
     if bad >= 0:
         raise RossDataError(
             f"point {xyz[bad].tolist()} m lies outside the voxel map's range "
@@ -446,19 +447,41 @@ def _reduced(xyz_world: np.ndarray, labels: np.ndarray, voxel_m: float, vote: bo
     return keys, counts, sums
 
 
+@nb.njit(cache=True, nogil=True)
+def _unpack_votes(keys, counts, sums, min_points, index_to_id):
+    """Voted entries ``(voxel_key << 5 | label, count, frac_sum)`` with ``count >= min_points`` ->
+    ``(ijk int32, RELLIS id, support, mean in-voxel offset)``, in one pass."""
+    n = keys.shape[0]
+    m = 0
+    for i in range(n):
+        if counts[i] >= min_points:
+            m += 1
+    ijk = np.empty((m, 3), dtype=np.int32)
+    label = np.empty(m, dtype=np.uint8)
+    support = np.empty(m, dtype=np.uint32)
+    offset = np.empty((m, 3), dtype=np.float32)
+    j = 0
+    for i in range(n):
+        c = counts[i]
+        if c < min_points:
+            continue
+        key = keys[i]
+        voxel = key >> LABEL_BITS
+        ijk[j, 0] = (voxel >> (Z_BITS + XY_BITS)) - XY_OFF
+        ijk[j, 1] = ((voxel >> Z_BITS) & ((1 << XY_BITS) - 1)) - XY_OFF
+        ijk[j, 2] = (voxel & ((1 << Z_BITS) - 1)) - Z_OFF
+        label[j] = index_to_id[key & ((1 << LABEL_BITS) - 1)]
+        support[j] = c
+        for a in range(3):
+            offset[j, a] = min(max(np.float64(sums[i, a]) / c, 0.0), 1.0)
+        j += 1
+    return ijk, label, support, offset
+
+
 def _to_map(keys: np.ndarray, counts: np.ndarray, sums: np.ndarray, voxel_m: float, min_points: int,
             tile_vox: int) -> VoxelMap:
-    keep = counts >= max(1, int(min_points))
-    keys, counts, sums = keys[keep], counts[keep], sums[keep]
-    label_idx = keys & ((1 << LABEL_BITS) - 1)
-    voxel = keys >> LABEL_BITS
-    iz = (voxel & ((1 << Z_BITS) - 1)) - Z_OFF
-    iy = ((voxel >> Z_BITS) & ((1 << XY_BITS) - 1)) - XY_OFF
-    ix = (voxel >> (Z_BITS + XY_BITS)) - XY_OFF
-    ijk = np.column_stack([ix, iy, iz]).astype(np.int32)
-    offset = np.clip(sums / np.maximum(counts, 1)[:, None], 0.0, 1.0).astype(np.float32)
-    return VoxelMap(ijk=ijk, label=INDEX_TO_ID[label_idx], support=counts.astype(np.uint32), offset=offset,
-                    voxel_m=voxel_m, tile_vox=tile_vox)
+    ijk, label, support, offset = _unpack_votes(keys, counts, sums, max(1, int(min_points)), INDEX_TO_ID)
+    return VoxelMap(ijk=ijk, label=label, support=support, offset=offset, voxel_m=voxel_m, tile_vox=tile_vox)
 
 
 def voxel_vote(xyz_world: np.ndarray, labels: np.ndarray, voxel_m: float = 0.2, min_points: int = 1,

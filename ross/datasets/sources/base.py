@@ -16,12 +16,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from ross.errors import RossDataError
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan
 from ross.sensors.sequence_folder import Calib
+from ross.yaml_io import read_yaml
 
 
 class Recording(ABC):
@@ -101,8 +101,7 @@ class Source(ABC):
         path = self.raw_dir / "splits.yaml"
         if not path.is_file():
             return None
-        with open(path) as f:
-            data = yaml.safe_load(f) or {}
+        data = read_yaml(path) or {}
         if not isinstance(data, dict):
             raise RossDataError(f"{path}: expected a mapping split -> list of sequence names")
         return {str(k): [str(s) for s in (v or [])] for k, v in data.items()}
