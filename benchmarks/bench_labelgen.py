@@ -11,8 +11,8 @@
 
 Two 10 M-point clouds for the vote: the twin's deskewed sweeps repeated along x (dense: many
 points per voxel) and uniform random points (nearly one point per voxel). Beside each vote the
-benchmark times a floor: one pass that only packs every point's voxel key (what any grouping
-must do at least), so the reachable speed-up over Open3D is visible in the same run.
+benchmark times two floors, what any vote must do at least: reading the points once, and one
+pass packing every point's voxel key; so the reachable speed-up is visible in the same run.
 """
 
 from __future__ import annotations
@@ -47,13 +47,15 @@ def twin_raw(preset: str, raw: str | None, workdir: Path) -> Path:
     return out
 
 
-def bench_pipeline(raw: Path, workdir: Path, repeats: int = 3) -> dict:
+def bench_pipeline(raw: Path, workdir: Path, repeats: int = 3, grid: tuple[int, float] | None = None) -> dict:
     from ross.datasets.labelgen.config import resolve_labels_config
     from ross.datasets.labelgen.dataset import _source
     from ross.datasets.labelgen.pipeline import process_sequence
 
-    cfg = resolve_labels_config({"raw_dir": str(raw), "out_dir": str(workdir / "h5"), "workers": 1,
-                                 "progress": False})
+    overrides = {"raw_dir": str(raw), "out_dir": str(workdir / "h5"), "workers": 1, "progress": False}
+    if grid is not None:  # else the source's truth grid
+        overrides["grid"] = {"size_px": grid[0], "resolution_m": grid[1]}
+    cfg = resolve_labels_config(overrides)
     source = _source(cfg)
     name = source.sequences()[0]
     # warm the numba caches on a first run, then time `repeats` runs: the best is the figure
@@ -104,12 +106,21 @@ def uniform_cloud(n_points: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     return xyz, rng.choice(np.array([3, 4, 19], np.uint16), n_points)
 
 
-def key_pass_s(xyz: np.ndarray, lab: np.ndarray, voxel_m: float, repeats: int = 2) -> float:
-    """Seconds of the least that any voxel grouping of these points must do: one pass that packs
-    each point's voxel key (no grouping; the output array is allocated and touched beforehand)."""
+def floors_s(xyz: np.ndarray, lab: np.ndarray, voxel_m: float, repeats: int = 3) -> dict[str, float]:
+    """Seconds of what any voxel vote of these points must do at least, best of ``repeats``:
+    ``read`` — one pass that reads every coordinate and label (sums them); ``key_pass`` — one
+    pass that packs every point's voxel key into an array allocated and touched beforehand."""
     import numba as nb
 
     from ross.datasets.labelgen.voxels import ID_TO_INDEX, _pack
+
+    @nb.njit(nogil=True)
+    def read(xyz, labels):
+        s, c = 0.0, 0
+        for i in range(xyz.shape[0]):
+            s += xyz[i, 0] + xyz[i, 1] + xyz[i, 2]
+            c += labels[i]
+        return s, c
 
     @nb.njit(nogil=True)
     def keys_into(out, xyz, labels, lut, inv_voxel):
@@ -119,13 +130,18 @@ def key_pass_s(xyz: np.ndarray, lab: np.ndarray, voxel_m: float, repeats: int = 
             out[i] = key
 
     out = np.zeros(len(xyz), dtype=np.int64)
+    runs = {"read": lambda: read(xyz, lab), "key_pass": lambda: keys_into(out, xyz, lab, ID_TO_INDEX, 1.0 / voxel_m)}
+    read(xyz[:10], lab[:10])
     keys_into(out[:10], xyz[:10], lab[:10], ID_TO_INDEX, 1.0 / voxel_m)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        keys_into(out, xyz, lab, ID_TO_INDEX, 1.0 / voxel_m)
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    floors = {}
+    for name, run in runs.items():
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            run()
+            times.append(time.perf_counter() - t0)
+        floors[name] = min(times)
+    return floors
 
 
 def bench_vote(xyz: np.ndarray, lab: np.ndarray, repeats: int = 2) -> dict:
@@ -137,7 +153,7 @@ def bench_vote(xyz: np.ndarray, lab: np.ndarray, repeats: int = 2) -> dict:
         t0 = time.perf_counter()
         vmap = voxel_vote(xyz, lab, 0.2)
         times.append(time.perf_counter() - t0)
-    out = {"points": len(xyz), "voxels": len(vmap), "ross_vote_s": min(times), "key_pass_s": key_pass_s(xyz, lab, 0.2)}
+    out = {"points": len(xyz), "voxels": len(vmap), "ross_vote_s": min(times), "floors_s": floors_s(xyz, lab, 0.2)}
     try:
         import open3d as o3d
     except Exception as e:  # ImportError, or a missing system library (libusb)
@@ -159,13 +175,15 @@ def main() -> None:
     ap.add_argument("--preset", default="quick")
     ap.add_argument("--raw", default=None, help="an existing twin raw folder (skips generation)")
     ap.add_argument("--points", type=int, default=10_000_000)
+    ap.add_argument("--grid", nargs=2, default=None, metavar=("SIZE_PX", "RESOLUTION_M"),
+                    help="output grid of the pipeline run (default: the twin's truth grid)")
     args = ap.parse_args()
     print(f"host: {platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs, "
           f"python {platform.python_version()}, numpy {np.__version__}")
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         raw = twin_raw(args.preset, args.raw, work)
-        p = bench_pipeline(raw, work)
+        p = bench_pipeline(raw, work, grid=(int(args.grid[0]), float(args.grid[1])) if args.grid else None)
         print(f"[pipeline] {p['sequence']}: {p['scans']} radar scans, {p['sweeps']} sweeps, {p['voxels']} voxels; "
               f"best of {p['repeats']}: {p['after_odometry_s']:.2f} s after odometry -> {p['scans_per_s']:.1f} "
               f"radar scans/s on 1 core (median {p['median_scans_per_s']:.1f}; goal >= 20)")
@@ -175,11 +193,12 @@ def main() -> None:
             xyz, lab = make()
             v = bench_vote(xyz, lab)
             print(f"[vote:{name}] {v['points']:,} points -> {v['voxels']:,} voxels at 0.2 m: "
-                  f"ross voxel_vote {v['ross_vote_s']:.3f} s; floor (the key pass alone) {v['key_pass_s']:.3f} s")
+                  f"ross voxel_vote {v['ross_vote_s']:.3f} s; floors: reading the points {v['floors_s']['read']:.3f} s, "
+                  f"packing their keys {v['floors_s']['key_pass']:.3f} s")
             if "speedup" in v:
                 print(f"[vote:{name}] open3d {v['open3d_version']} voxel_down_sample {v['open3d_voxel_down_sample_s']:.3f} s "
                       f"({v['open3d_voxels']:,} voxels) -> ross is {v['speedup']:.1f}x faster (goal >= 20x); "
-                      f"the key pass alone is {v['open3d_voxel_down_sample_s'] / v['key_pass_s']:.1f}x faster")
+                      f"20x needs <= {v['open3d_voxel_down_sample_s'] / 20:.3f} s")
             else:
                 print(f"[vote:{name}] open3d {v['open3d']}")
             del xyz, lab

@@ -11,6 +11,7 @@ Two accumulation modes (``accumulate.window_s``):
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import time
@@ -89,12 +90,21 @@ def resample_truth(truth: np.ndarray, truth_grid: tuple[int, float], size_px: in
     """Nearest-neighbour resampling of a truth image onto another DESIGN grid (0 outside)."""
     if truth.shape == (size_px, size_px) and abs(truth_grid[1] - resolution_m) < 1e-12:
         return truth
+    src, ok = _resampling(int(truth_grid[0]), float(truth_grid[1]), int(size_px), float(resolution_m))
+    out = np.zeros(size_px * size_px, dtype=np.uint8)
+    out[ok] = truth.ravel()[src]
+    return out.reshape(size_px, size_px)
+
+
+@functools.lru_cache(maxsize=8)
+def _resampling(truth_px: int, truth_res: float, size_px: int, resolution_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Flat source pixel of each output pixel inside the truth grid, and which output pixels those are."""
     x, y = grid_coordinates(size_px, resolution_m)
-    r, c = xy_to_pixel(x, y, truth_grid[0], truth_grid[1])
-    ok = (r >= 0) & (r < truth_grid[0]) & (c >= 0) & (c < truth_grid[0])
-    out = np.zeros((size_px, size_px), dtype=np.uint8)
-    out[ok] = truth[r[ok], c[ok]]
-    return out
+    r, c = xy_to_pixel(x, y, truth_px, truth_res)
+    ok = ((r >= 0) & (r < truth_px) & (c >= 0) & (c < truth_px)).ravel()
+    src = (r.ravel() * truth_px + c.ravel())[ok]
+    src.flags.writeable = ok.flags.writeable = False  # cached: shared by every call
+    return src, ok
 
 
 class _SweepReader:

@@ -22,6 +22,7 @@ the label of the nearest supported pixel), and never beyond the radar's maximum 
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -181,12 +182,20 @@ def label_image(points_radar: np.ndarray, labels: np.ndarray, size_px: int, reso
         valid = valid | grow
     limit = cfg.max_range_m if cfg.max_range_m is not None else max_range_m
     if limit is not None:
-        gx, gy = grid_coordinates(size_px, resolution_m)
-        inside = np.hypot(gx, gy) <= limit
+        inside = _within_range(size_px, float(resolution_m), float(limit))
         valid &= inside
         label = np.where(inside, label, 0).astype(np.uint8)
     label = np.where(valid, label, 0).astype(np.uint8)
     return label, valid
+
+
+@functools.lru_cache(maxsize=8)
+def _within_range(size_px: int, resolution_m: float, limit_m: float) -> np.ndarray:
+    """``(H, W)`` bool: grid pixels whose centre lies within ``limit_m`` of the radar (read-only)."""
+    gx, gy = grid_coordinates(size_px, resolution_m)
+    inside = np.hypot(gx, gy) <= limit_m
+    inside.flags.writeable = False
+    return inside
 
 
 def _majority(pix: np.ndarray, li: np.ndarray, P: int, out: np.ndarray) -> np.ndarray:

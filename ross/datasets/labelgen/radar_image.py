@@ -9,11 +9,12 @@ azimuth nearest to ``q``'s angle), so the image shows the scene as seen from the
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from ross.datasets.labelgen.timing import Trajectory
-from ross.geometry import angle_distance, invert
-from ross.sensors.navtech import PolarScan, PolarToCartesian, grid_coordinates, polar_sample_maps, remap_polar
+from ross.geometry import invert
+from ross.sensors.navtech import PolarScan, PolarToCartesian, grid_coordinates, remap_polar
 
 
 class RadarImager:
@@ -24,7 +25,7 @@ class RadarImager:
         self.motion_compensation = bool(motion_compensation)
         self._p2c = PolarToCartesian(self.size_px, self.resolution_m)
         x, y = grid_coordinates(self.size_px, self.resolution_m)
-        self._xy1 = np.stack([x.ravel(), y.ravel(), np.zeros(x.size), np.ones(x.size)], axis=0)  # (4, P)
+        self._x, self._y = x.ravel(), y.ravel()
         self._angle = np.mod(np.arctan2(y, x), 2.0 * np.pi).ravel()
 
     def __call__(self, scan: PolarScan, radar_traj: Trajectory | None = None) -> np.ndarray:
@@ -34,22 +35,63 @@ class RadarImager:
             return self._p2c(scan, power)
         az = np.asarray(scan.azimuth_rad, dtype=np.float64)
         order = np.argsort(az, kind="stable")
-        az_sorted = az[order]
-        A = len(az_sorted)
-        # nearest azimuth of each pixel's angle
-        j = np.searchsorted(az_sorted, self._angle) % A
-        jm = (j - 1) % A
-        d_j = angle_distance(self._angle, az_sorted[j])
-        d_m = angle_distance(self._angle, az_sorted[jm])
-        nearest = np.where(d_m < d_j, jm, j)  # index into the sorted azimuths
         T0 = radar_traj.at(scan.stamp_us)[0]
         Ta_inv = invert(radar_traj.at(np.asarray(scan.azimuth_time_us, dtype=np.int64)[order]))
-        rel = Ta_inv @ T0  # (A, 4, 4): stamp frame -> azimuth a's frame
-        M = rel[nearest]  # (P, 4, 4)
-        p = np.einsum("pij,jp->pi", M[:, :3, :], self._xy1)
+        rel = np.ascontiguousarray((Ta_inv @ T0)[:, :2, :])  # (A, 2, 4): stamp frame -> azimuth a's frame (x, y)
+        cols, rows = _compensated_maps(self._x, self._y, self._angle, az[order], rel, float(scan.range_offset_m),
+                                       float(scan.resolution_m), float(scan.max_range_m))
         shape = (self.size_px, self.size_px)
-        rng = np.hypot(p[:, 0], p[:, 1]).reshape(shape)
-        ang = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2.0 * np.pi).reshape(shape)
-        cols, rows, order = polar_sample_maps(scan, rng, ang)
-        return remap_polar(power, order, cols, rows)
+        return remap_polar(power, order, cols.reshape(shape), rows.reshape(shape))
 
+
+@nb.njit(cache=True, nogil=True)
+def _wrapped_distance(a: float, b: float) -> float:
+    """|a - b| on the circle (rad, in [0, pi]) of angles ``a, b`` in [0, 2pi]."""
+    d = abs(a - b)
+    return 2.0 * np.pi - d if d > np.pi else d
+
+
+@nb.njit(cache=True, nogil=True)
+def _compensated_maps(x, y, angle, az_sorted, rel, range_offset_m, resolution_m, max_range_m):
+    """``cv2.remap`` tables (as :func:`ross.sensors.navtech.polar_sample_maps`) of the pixels at
+    ``x, y`` (angles ``angle`` in [0, 2pi)), each moved by ``rel`` of the azimuth nearest its angle
+    (on the circle; ties: the next one)."""
+    n = x.shape[0]
+    na = az_sorted.shape[0]
+    two_pi = 2.0 * np.pi
+    az_ext = np.empty(na + 1)
+    az_ext[:na] = az_sorted
+    az_ext[na] = az_sorted[0] + two_pi
+    # searchsorted by table: first[b] = first sorted azimuth >= the start of angle bin b
+    nbins = 4 * na
+    first = np.searchsorted(az_sorted, np.arange(nbins + 1) * (two_pi / nbins))
+    cols = np.empty(n, dtype=np.float32)
+    rows = np.empty(n, dtype=np.float32)
+    for p in range(n):
+        a = angle[p]
+        j = first[min(int(a * (nbins / two_pi)), nbins)]
+        while j < na and az_sorted[j] < a:
+            j += 1
+        j %= na
+        jm = (j - 1) % na
+        k = jm if _wrapped_distance(a, az_sorted[jm]) < _wrapped_distance(a, az_sorted[j]) else j
+        px = rel[k, 0, 0] * x[p] + rel[k, 0, 1] * y[p] + rel[k, 0, 3]
+        py = rel[k, 1, 0] * x[p] + rel[k, 1, 1] * y[p] + rel[k, 1, 3]
+        r = np.sqrt(px * px + py * py)
+        ang = np.arctan2(py, px)
+        if ang < 0.0:
+            ang += two_pi
+        if ang < az_ext[0]:
+            ang += two_pi
+        if ang >= az_ext[na]:
+            row = np.float64(na)
+        else:  # the bracketing azimuths, walking from the nearest one (the motion is small)
+            i = k
+            while az_ext[i] > ang:
+                i -= 1
+            while az_ext[i + 1] <= ang:
+                i += 1
+            row = (ang - az_ext[i]) / (az_ext[i + 1] - az_ext[i]) + i
+        rows[p] = row
+        cols[p] = -10.0 if r > max_range_m else (r - range_offset_m) / resolution_m - 0.5
+    return cols, rows
