@@ -176,3 +176,35 @@ def test_real_rellis_scan_projects_with_its_classes_where_its_points_are(realdat
     ids, counts = np.unique(lab[inside], return_counts=True)
     main = set(ids[counts > 0.05 * counts.sum()].tolist())
     assert main and main <= set(np.unique(label[valid]).tolist())
+
+
+def test_motion_compensation_puts_a_reflector_where_the_stamp_pose_sees_it():
+    # radar driving +x at 10 m/s through a 250 ms sweep; a point reflector at world (15, 6):
+    # each azimuth sees it from its own pose, the compensated image from the pose at stamp_us
+    from ross.datasets.labelgen.radar_image import RadarImager
+
+    size, res, azimuths, bins, bin_m = 128, 0.25, 400, 120, 0.175
+    scan = _scan(azimuths=azimuths, bins=bins, res=bin_m)
+    traj = Trajectory(np.array([T0 - 10**6, T0 + 10**6]),
+                      np.stack([from_xyz_rpy(-10.0, 0, 0, 0, 0, 0), from_xyz_rpy(10.0, 0, 0, 0, 0, 0)]))
+    reflector = np.array([15.0, 6.0, 0.0, 1.0])
+    seen = np.array([(invert(T) @ reflector)[:2] for T in traj.at(scan.azimuth_time_us)])  # (A, 2) per azimuth
+    bearing = np.mod(np.arctan2(seen[:, 1], seen[:, 0]), 2 * np.pi)
+    miss = np.abs(np.mod(bearing - scan.azimuth_rad + np.pi, 2 * np.pi) - np.pi)
+    a = int(np.argmin(miss))  # the one azimuth that points at it
+    b = int(np.linalg.norm(seen[a]) / bin_m)
+    scan.power[a, b] = 60000
+
+    def peak(image):  # intensity-weighted centre (row, col) of the reflector's blob
+        rows, cols = np.indices(image.shape)
+        w = image.astype(np.float64)
+        return (rows * w).sum() / w.sum(), (cols * w).sum() / w.sum()
+
+    x, y = (invert(traj.at(scan.stamp_us)[0]) @ reflector)[:2]
+    c = (size - 1) / 2
+    expected = (c - x / res, c - y / res)  # DESIGN grid, continuous
+    compensated = peak(RadarImager(size, res, motion_compensation=True)(scan, traj))
+    as_measured = peak(RadarImager(size, res, motion_compensation=False)(scan, traj))
+    assert np.hypot(compensated[0] - expected[0], compensated[1] - expected[1]) <= 0.75
+    # the test can tell: that azimuth's own pose is a metre (4 px) from the stamp pose
+    assert np.hypot(as_measured[0] - expected[0], as_measured[1] - expected[1]) >= 3
