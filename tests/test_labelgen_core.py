@@ -131,6 +131,12 @@ def test_rules_choose_differently_in_one_column():
         assert valid.sum() == 1
         out[rule] = int(label[valid][0])
     assert out == {"majority": 3, "highest": 4, "beam": 3, "beam_highest": 19}
+    # a tie in a column's majority goes to the smallest RELLIS id, whatever the order
+    for order in ([0, 1, 2, 3], [3, 2, 1, 0]):
+        tie = np.array([[x, y, -0.5], [x, y, -0.4], [x, y, -0.3], [x, y, -0.2]], np.float32)[order]
+        label, valid = label_image(tie, np.array([19, 4, 19, 4], np.uint8)[order], size, res,
+                                   ProjectionConfig(rule="majority"), None)
+        assert valid.sum() == 1 and int(label[valid][0]) == 4
 
 
 def test_deskew_moves_each_point_with_its_own_time():

@@ -157,22 +157,8 @@ def label_image(points_radar: np.ndarray, labels: np.ndarray, size_px: int, reso
         el = np.degrees(np.arctan2(z, np.hypot(x, y)))
         keep &= (el >= cfg.beam_deg[0]) & (el <= cfg.beam_deg[1])
     pix = (row * size_px + col)[keep]
-    li = ID_TO_INDEX[labels[keep]].astype(np.int64)
-    zk = z[keep]
-    P = size_px * size_px
-    out = np.zeros(P, dtype=np.uint8)
-    if cfg.rule in ("majority", "beam"):
-        support = _majority(pix, li, P, out)
-    else:
-        ground = cfg.ground_index_mask()[li]
-        support = _majority(pix[ground], li[ground], P, out)
-        ng = ~ground
-        if np.any(ng):
-            order = np.lexsort((zk[ng], pix[ng]))
-            p_s = pix[ng][order]
-            last = np.r_[p_s[1:] != p_s[:-1], True]
-            out[p_s[last]] = INDEX_TO_ID[li[ng][order][last]]
-            support[p_s[last]] = True
+    out, support = _column_labels(pix, ID_TO_INDEX[labels[keep]], z[keep], size_px * size_px,
+                                  cfg.ground_index_mask(), cfg.rule.endswith("highest"), INDEX_TO_ID)
     label = out.reshape(size_px, size_px)
     valid = support.reshape(size_px, size_px)
     if cfg.valid_dilation_px > 0 and valid.any():
@@ -198,17 +184,48 @@ def _within_range(size_px: int, resolution_m: float, limit_m: float) -> np.ndarr
     return inside
 
 
-def _majority(pix: np.ndarray, li: np.ndarray, P: int, out: np.ndarray) -> np.ndarray:
-    """Write the most frequent label index per pixel (ties: smallest) into ``out``; return support."""
-    support = np.zeros(P, dtype=bool)
-    if len(pix) == 0:
-        return support
-    key = pix * NUM_LABELS + li
-    uniq, counts = np.unique(key, return_counts=True)
-    p_u, l_u = uniq // NUM_LABELS, uniq % NUM_LABELS
-    order = np.lexsort((l_u, -counts, p_u))
-    p_s = p_u[order]
-    first = np.r_[True, p_s[1:] != p_s[:-1]]
-    out[p_s[first]] = INDEX_TO_ID[l_u[order][first]]
-    support[p_s[first]] = True
-    return support
+@nb.njit(cache=True, nogil=True)
+def _column_labels(pix, label_idx, z, num_pixels, ground, highest, index_to_id):
+    """Per pixel, the RELLIS id its voxels give by the rule, and whether any voxel fell in it.
+
+    Majority: the most frequent label index (ties: the smallest). ``highest``: the highest
+    non-ground voxel (ties in height: the later one), else the majority of the ground voxels.
+    The voxels are grouped by pixel with a counting sort (stable: input order kept).
+    """
+    n = pix.shape[0]
+    start = np.zeros(num_pixels + 1, dtype=np.int64)
+    for k in range(n):
+        start[pix[k] + 1] += 1
+    for q in range(num_pixels):
+        start[q + 1] += start[q]
+    members = np.empty(n, dtype=np.int64)
+    fill = start[:-1].copy()
+    for k in range(n):
+        members[fill[pix[k]]] = k
+        fill[pix[k]] += 1
+    out = np.zeros(num_pixels, dtype=np.uint8)
+    support = np.zeros(num_pixels, dtype=np.bool_)
+    counts = np.zeros(len(index_to_id), dtype=np.int64)
+    for q in range(num_pixels):
+        lo, hi = start[q], start[q + 1]
+        if lo == hi:
+            continue
+        support[q] = True
+        if highest:
+            top = -1
+            for m in range(lo, hi):
+                k = members[m]
+                if not ground[label_idx[k]] and (top < 0 or z[k] >= z[top]):
+                    top = k
+            if top >= 0:
+                out[q] = index_to_id[label_idx[top]]
+                continue
+        for m in range(lo, hi):
+            counts[label_idx[members[m]]] += 1
+        best, best_count = 0, 0
+        for i in range(len(counts)):
+            if counts[i] > best_count:  # strict: ties keep the smallest index
+                best, best_count = i, counts[i]
+            counts[i] = 0
+        out[q] = index_to_id[best]
+    return out, support
