@@ -3,11 +3,13 @@
 1. Radar scans/s end to end after odometry (read sweeps, deskew, voxel vote, projection, radar
    image, truth resampling, HDF5 write) on one core for a twin sequence (odometry = truth, so
    the odometry stage is ~0 and is subtracted anyway). Goal: >= 20 scans/s per core.
-2. The voxel vote (numba, hash + bucketed reduction, majority label per voxel) against Open3D's
+2. The voxel vote (numba: counting sort into spatial buckets, a hash table per bucket, majority
+   label and centroid per voxel) against Open3D's
    ``voxel_down_sample`` (which only averages points, it votes nothing) on the same 10 M
    labelled points at 0.2 m. Goal: >= 20x faster. Open3D is optional: skipped when absent.
 
     python benchmarks/bench_labelgen.py [--preset quick|default] [--raw DIR] [--points 10000000]
+                                        [--grid SIZE_PX RESOLUTION_M]
 
 Two 10 M-point clouds for the vote: the twin's deskewed sweeps repeated along x (dense: many
 points per voxel) and uniform random points (nearly one point per voxel). Beside each vote the
