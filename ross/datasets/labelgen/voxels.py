@@ -105,6 +105,15 @@ def _reduce(keys, weights, sums, tile_shift, nbuckets, vote):
 
 
 @nb.njit(cache=True, nogil=True)
+def _vote_index(label, lut) -> np.int64:
+    """Label index of a RELLIS id that votes, else -1 (void, or not a RELLIS id)."""
+    if label < 0 or label > 255:
+        return np.int64(-1)
+    li = np.int64(lut[label])
+    return np.int64(-1) if li == 0 or li == 255 else li
+
+
+@nb.njit(cache=True, nogil=True)
 def _vote_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
     """Points + RELLIS ids straight to reduced pairs / votes: two passes, no per-point temporaries.
 
@@ -115,13 +124,10 @@ def _vote_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
     bmask = np.int64(nbuckets - 1)
     hist = np.zeros(nbuckets + 1, dtype=np.int64)
     for i in range(n):
-        lab = labels[i]
-        if lab < 0 or lab > 255:
+        li = _vote_index(labels[i], lut)
+        if li < 0:
             continue
-        li = lut[lab]
-        if li == 0 or li == 255:
-            continue
-        key, _, _, _ = _pack(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, np.int64(li))
+        key, _, _, _ = _pack(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, li)
         if key == -1:
             return np.empty(0, np.int64), np.empty(0, np.uint32), np.empty((0, 3), np.float32), i
         hist[_key_bucket(key, tile_shift, bmask) + 1] += 1
@@ -132,13 +138,10 @@ def _vote_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
     sorted_frac = np.empty((total, 3), dtype=np.float32)
     fill = hist[:-1].copy()
     for i in range(n):
-        lab = labels[i]
-        if lab < 0 or lab > 255:
+        li = _vote_index(labels[i], lut)
+        if li < 0:
             continue
-        li = lut[lab]
-        if li == 0 or li == 255:
-            continue
-        key, ax, ay, az = _pack(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, np.int64(li))
+        key, ax, ay, az = _pack(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, li)
         b = _key_bucket(key, tile_shift, bmask)
         j = fill[b]
         sorted_keys[j] = key
