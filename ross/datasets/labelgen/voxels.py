@@ -153,15 +153,22 @@ def _vote_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
     return k, c, sm, -1
 
 
+#: per-bucket table records: a (voxel, label) pair, and a voxel's best pair so far (one cache line each)
+PAIR_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("sx", np.float32), ("sy", np.float32),
+                      ("sz", np.float32)])
+VOXEL_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("pair", np.int32)])
+
+
 @nb.njit(cache=True, nogil=True)
 def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
     """The per-bucket counting of :func:`_reduce` over entries already grouped by bucket.
 
-    Per bucket, an open-addressing table (twice the bucket's entries, so it stays in cache)
-    counts the pairs; the slots used are listed, so emptying the table costs the pairs, not the
-    table. The output overwrites the input arrays from the front (a bucket's output never
-    outruns the entries already read): no second set of N-sized arrays is touched; when few
-    entries remain, the output is copied out so that it does not pin the input's memory.
+    Per bucket, an open-addressing table of records (twice the bucket's entries, so it stays in
+    cache; a slot is one cache line) counts the pairs; the slots used are listed, so emptying
+    the table costs the pairs, not the table. The output overwrites the input arrays from the
+    front (a bucket's output never outruns the entries already read): no second set of N-sized
+    arrays is touched; when few entries remain, the output is copied out so that it does not
+    pin the input's memory.
     """
     total = hist[nbuckets]
     unit = sorted_w.shape[0] == 0
@@ -174,15 +181,14 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
     cap = 1024
     while cap < 2 * biggest:
         cap *= 2
-    tkeys = np.full(cap, np.int64(-1))
-    tcounts = np.zeros(cap, dtype=np.uint32)
-    tsums = np.zeros((cap, 3), dtype=np.float32)
-    tused = np.empty(cap, dtype=np.int64)
-    if vote:  # best label per voxel: a second table keyed by voxel, fed the bucket's pairs
-        vkeys = np.full(cap, np.int64(-1))
-        vcount = np.zeros(cap, dtype=np.uint32)
-        vpair = np.zeros(cap, dtype=np.int64)  # the winning pair's slot in the first table
-        vused = np.empty(cap, dtype=np.int64)
+    pairs = np.empty(cap, dtype=PAIR_SLOT)
+    for s in range(cap):
+        pairs[s].key = -1
+    used = np.empty(cap, dtype=np.int64)
+    voxels = np.empty(cap if vote else 0, dtype=VOXEL_SLOT)  # best label per voxel, fed the bucket's pairs
+    for s in range(len(voxels)):
+        voxels[s].key = -1
+    vused = np.empty(cap if vote else 0, dtype=np.int64)
     lab_mask = np.int64((1 << LABEL_BITS) - 1)
     m = 0
     for b in range(nbuckets):
@@ -202,70 +208,74 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
             if key != prev:
                 s = _slot(key, mask)
                 while True:
-                    k = tkeys[s]
+                    k = pairs[s].key
                     if k == key:
                         break
                     if k == -1:
-                        tkeys[s] = key
-                        tcounts[s] = 0
-                        tsums[s, 0] = 0.0
-                        tsums[s, 1] = 0.0
-                        tsums[s, 2] = 0.0
-                        tused[nused] = s
+                        pairs[s].key = key
+                        pairs[s].count = 0
+                        pairs[s].sx = 0.0
+                        pairs[s].sy = 0.0
+                        pairs[s].sz = 0.0
+                        used[nused] = s
                         nused += 1
                         break
                     s = (s + 1) & mask
                 prev = key
                 prev_s = s
-            tcounts[prev_s] += np.uint32(1) if unit else sorted_w[j]
-            tsums[prev_s, 0] += sorted_sums[j, 0]
-            tsums[prev_s, 1] += sorted_sums[j, 1]
-            tsums[prev_s, 2] += sorted_sums[j, 2]
+            slot = pairs[prev_s]
+            slot.count += np.uint32(1) if unit else sorted_w[j]
+            slot.sx += sorted_sums[j, 0]
+            slot.sy += sorted_sums[j, 1]
+            slot.sz += sorted_sums[j, 2]
         if not vote:
             for u in range(nused):
-                s = tused[u]
-                out_keys[m] = tkeys[s]
-                out_counts[m] = tcounts[s]
-                out_sums[m] = tsums[s]
-                m += 1
-                tkeys[s] = -1
+                m = _emit(pairs[used[u]], pairs[used[u]].count, out_keys, out_counts, out_sums, m)
             continue
         nv = 0
         for u in range(nused):
-            s = tused[u]
-            key = tkeys[s]
-            c = tcounts[s]
+            s = used[u]
+            key = pairs[s].key
+            c = pairs[s].count
             vkey = key & ~lab_mask
             s2 = _slot(vkey, mask)
             while True:
-                k2 = vkeys[s2]
+                k2 = voxels[s2].key
                 if k2 == vkey:
                     # most points; ties -> smallest label index (the key's low bits)
-                    if c > vcount[s2] or (c == vcount[s2] and key < tkeys[vpair[s2]]):
-                        vcount[s2] = c
-                        vpair[s2] = s
+                    if c > voxels[s2].count or (c == voxels[s2].count and key < pairs[voxels[s2].pair].key):
+                        voxels[s2].count = c
+                        voxels[s2].pair = s
                     break
                 if k2 == -1:
-                    vkeys[s2] = vkey
-                    vcount[s2] = c
-                    vpair[s2] = s
+                    voxels[s2].key = vkey
+                    voxels[s2].count = c
+                    voxels[s2].pair = s
                     vused[nv] = s2
                     nv += 1
                     break
                 s2 = (s2 + 1) & mask
         for u in range(nv):
-            s2 = vused[u]
-            s = vpair[s2]
-            out_keys[m] = tkeys[s]
-            out_counts[m] = vcount[s2]
-            out_sums[m] = tsums[s]
-            m += 1
-            vkeys[s2] = -1
+            v = voxels[vused[u]]
+            m = _emit(pairs[v.pair], v.count, out_keys, out_counts, out_sums, m)
+            v.key = -1
         for u in range(nused):
-            tkeys[tused[u]] = -1
+            pairs[used[u]].key = -1
     if m < total // 2:
         return out_keys[:m].copy(), out_counts[:m].copy(), out_sums[:m].copy()
     return out_keys[:m], out_counts[:m], out_sums[:m]
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _emit(pair, count, out_keys, out_counts, out_sums, m):
+    """Write ``pair`` with ``count`` at output row ``m``; empty its slot; return ``m + 1``."""
+    out_keys[m] = pair.key
+    out_counts[m] = count
+    out_sums[m, 0] = pair.sx
+    out_sums[m, 1] = pair.sy
+    out_sums[m, 2] = pair.sz
+    pair.key = -1
+    return m + 1
 
 
 def num_buckets(n: int) -> int:
