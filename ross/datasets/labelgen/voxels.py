@@ -3,9 +3,10 @@
 Memory is bounded by the number of distinct (voxel, label) pairs, never by the number of
 points: points become packed ``(ix, iy, iz, label)`` keys, which are counted in two bucketed
 passes (a counting sort by square tile, then a cache-resident open-addressing hash table per
-bucket, numba); :class:`VoxelVote` is fed sweep by sweep and compacts its buffer the same way. :meth:`VoxelVote.vote`
-turns it into a :class:`VoxelMap`: one label per voxel, the most frequent label of the voxel's
-points; **ties go to the smallest RELLIS-3D id**. Label 0 (void / unknown) never votes.
+bucket, numba). :class:`VoxelVote` is fed sweep by sweep and compacts its buffer the same way;
+:meth:`VoxelVote.vote` and :func:`voxel_vote` give a :class:`VoxelMap`: one label per voxel, the
+most frequent label of the voxel's points; **ties go to the smallest RELLIS-3D id**. Label 0
+(void / unknown) never votes.
 
 Key layout (63 bits): ``ix`` and ``iy`` 22 bits each, ``iz`` 14 bits (all offset to be
 non-negative), label index 5 bits; at 0.2 m that spans ±419 km horizontally and ±1.6 km
