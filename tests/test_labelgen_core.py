@@ -139,6 +139,15 @@ def test_rules_choose_differently_in_one_column():
         assert valid.sum() == 1 and int(label[valid][0]) == 4
 
 
+def test_trajectory_is_defined_on_its_whole_span_including_both_ends():
+    t = np.array([T0, T0 + 100_000, T0 + 200_000])
+    poses = np.stack([from_xyz_rpy(float(k), 0, 0, 0, 0, 0.1 * k) for k in range(3)])
+    traj = Trajectory(t, poses)
+    np.testing.assert_allclose(traj.at([T0 + 200_000])[0], poses[2], atol=1e-12)
+    np.testing.assert_allclose(traj.at([T0, T0 + 200_000]), poses[[0, 2]], atol=1e-12)
+    np.testing.assert_allclose(traj.at(T0 + 150_000)[0, 0, 3], 1.5)
+
+
 def test_deskew_moves_each_point_with_its_own_time():
     # lidar moving +x at 10 m/s; a point seen at offset 50 ms must move 0.5 m in the world
     t = np.array([T0, T0 + 100_000])

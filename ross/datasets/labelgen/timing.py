@@ -49,7 +49,7 @@ class Trajectory:
     def at(self, query_us: np.ndarray | int) -> np.ndarray:
         """Poses ``(M, 4, 4)`` at ``query_us`` (M,) us; outside the trajectory is an error."""
         q = np.atleast_1d(np.asarray(query_us, dtype=np.int64))
-        lo = max(int(np.searchsorted(self.t_us, q.min(), side="right")) - 1, 0)
+        lo = min(max(int(np.searchsorted(self.t_us, q.min(), side="right")) - 1, 0), len(self.t_us) - 2)
         hi = min(int(np.searchsorted(self.t_us, q.max(), side="left")) + 1, len(self.t_us))
         hi = max(hi, lo + 2)
         return interpolate_poses(self.t_us[lo:hi], self.poses[lo:hi], q, quats=self._quats()[lo:hi])
