@@ -1,4 +1,4 @@
-# add with: python train.py +callbacks@callbacks=early_stopping ... or list it in a callbacks config
+# add with: python train.py "callbacks=[default,early_stopping]"
 early_stopping:
   _target_: lightning.pytorch.callbacks.EarlyStopping
   monitor: val/mIoU

@@ -3,5 +3,3 @@
 defaults:
   - override /input: ch1
   - override /classes: cls2_2
-
-name: ch1cls2_2

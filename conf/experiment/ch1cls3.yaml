@@ -3,5 +3,3 @@
 defaults:
   - override /input: ch1
   - override /classes: cls3
-
-name: ch1cls3

@@ -3,5 +3,3 @@
 defaults:
   - override /input: ch3
   - override /classes: cls2_2
-
-name: ch3cls2_2

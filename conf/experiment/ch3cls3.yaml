@@ -3,5 +3,3 @@
 defaults:
   - override /input: ch3
   - override /classes: cls3
-
-name: ch3cls3
