@@ -21,6 +21,7 @@ from ross.sensors.poses import (
     write_tum_poses,
 )
 from ross.sensors.sequence_folder import Calib, SequenceFolder, SequenceFolderWriter
+from ross.yaml_io import read_yaml, write_yaml
 
 RELLIS_CLASSES = {0, 3, 4, 17, 18, 19, 23, 31, 33}
 
@@ -196,6 +197,16 @@ def test_sequence_folder_roundtrip(tmp_path: Path) -> None:
     path2 = make_tiny_sequence(tmp_path / "seq1")
     for stamp in seq.radar_stamps_us:
         assert (path / "radar" / f"{stamp}.png").read_bytes() == (path2 / "radar" / f"{stamp}.png").read_bytes()
+
+
+def test_radar_without_bin_size_in_calib_is_one_clear_error(tmp_path: Path) -> None:
+    path = make_tiny_sequence(tmp_path / "seq0")
+    calib = Calib.from_dict(read_yaml(path / "calib.yaml"), "calib")
+    del calib.radar["resolution_m"]
+    write_yaml(path / "calib.yaml", calib.to_dict())
+    seq = SequenceFolder(path)
+    with pytest.raises(RossDataError, match="needs resolution_m"):
+        seq.read_radar(int(seq.radar_stamps_us[0]))
 
 
 def test_incomplete_sequence_refused(tmp_path: Path) -> None:

@@ -25,7 +25,13 @@ import cv2
 import numpy as np
 
 from ross.errors import RossDataError
-from ross.sensors.navtech import DEFAULT_ENCODER_SIZE, KNOWN_RESOLUTIONS_M, OXFORD_META_COLS, PolarToCartesian, read_polar_png
+from ross.sensors.navtech import (
+    DEFAULT_ENCODER_SIZE,
+    KNOWN_RESOLUTIONS_M,
+    OXFORD_META_COLS,
+    PolarToCartesian,
+    read_polar_png,
+)
 from ross.sensors.sequence_folder import read_calib
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -102,10 +108,9 @@ def _plan(paths: list[Path], bin_resolution_m: float | None) -> list[_Job]:
         res_c, offset, enc = None, 0.0, DEFAULT_ENCODER_SIZE
         if calib_path is not None and calib_path.is_file():
             if calib_path not in calibs:
-                r = read_calib(calib_path).radar
-                calibs[calib_path] = (None if r.get("resolution_m") is None else float(r["resolution_m"]),
-                                      float(r.get("range_offset_m", 0.0)), int(r.get("encoder_size", DEFAULT_ENCODER_SIZE)))
+                calibs[calib_path] = read_calib(calib_path).radar_params()
             res_c, offset, enc = calibs[calib_path]
+            enc = DEFAULT_ENCODER_SIZE if enc is None else enc
         res = bin_resolution_m if bin_resolution_m is not None else res_c
         if res is None:
             raise RossDataError(f"{path}: 16-bit ross16 scan needs its bin size: pass --bin-resolution-m or keep it in "

@@ -36,10 +36,10 @@ encoder angle, converted to the project's CCW azimuth with
 from __future__ import annotations
 
 import heapq
-from contextlib import closing
 import os
 import shutil
 from collections.abc import Iterator
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,7 +52,12 @@ from rosbags.typesys.store import Typestore
 from ross.errors import RossDataError
 from ross.sensors.imu import ImuData
 from ross.sensors.lidar import LidarScan
-from ross.sensors.navtech import DEFAULT_ENCODER_SIZE, KNOWN_RESOLUTIONS_M, PolarScan, encoder_to_azimuth
+from ross.sensors.navtech import (
+    DEFAULT_ENCODER_SIZE,
+    KNOWN_RESOLUTIONS_M,
+    PolarScan,
+    encoder_to_azimuth,
+)
 from ross.sensors.rosbag_types import (
     IMU_MSGTYPE,
     NAVTECH_MSGTYPE,
@@ -353,7 +358,7 @@ class BagRecording:
         else:
             found = _find_calib(self.path)
             self.calib = read_calib(found) if found else None
-        self.resolution_m = resolution_m
+        self.resolution_m = None if resolution_m is None else float(resolution_m)
         self.skipped_radar: list[tuple[int, int, str]] = []
         with closing(self._open()) as reader:
             self.bag_topics: dict[str, str] = {t: info.msgtype for t, info in reader.topics.items()}
@@ -416,12 +421,12 @@ class BagRecording:
     # --------------------------------------------------------------------- radar
 
     def _radar_params(self) -> tuple[float | None, float, int | None, int | None]:
-        r = self.calib.radar if self.calib is not None else {}
-        res = self.resolution_m if self.resolution_m is not None else r.get("resolution_m")
-        enc = r.get("encoder_size")
-        az = r.get("azimuths")
-        return (None if res is None else float(res), float(r.get("range_offset_m", 0.0)),
-                None if enc is None else int(enc), None if az is None else int(az))
+        if self.calib is None:
+            return self.resolution_m, 0.0, None, None
+        res, offset, enc = self.calib.radar_params()
+        az = self.calib.radar.get("azimuths")
+        return (self.resolution_m if self.resolution_m is not None else res, offset, enc,
+                None if az is None else int(az))
 
     def radar_scans(self) -> Iterator[PolarScan]:
         """Complete radar revolutions in time order, assembled from per-azimuth messages."""

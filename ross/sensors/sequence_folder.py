@@ -23,15 +23,20 @@ from typing import Any
 
 import cv2
 import numpy as np
-from ross.yaml_io import read_yaml, write_yaml
 
 from ross.errors import RossDataError
 from ross.geometry import require_rigid
 from ross.sensors import lidar as lidar_io
 from ross.sensors.imu import ImuData, read_imu_csv, write_imu_csv
 from ross.sensors.lidar import LidarScan
-from ross.sensors.navtech import PolarScan, read_polar_png, write_polar_png
+from ross.sensors.navtech import (
+    DEFAULT_ENCODER_SIZE,
+    PolarScan,
+    read_polar_png,
+    write_polar_png,
+)
 from ross.sensors.poses import read_stamped_poses, write_stamped_poses
+from ross.yaml_io import read_yaml, write_yaml
 
 META = "meta.yaml"
 
@@ -48,6 +53,12 @@ class Calib:
     T_imu_lidar: np.ndarray
     radar: dict[str, Any] = field(default_factory=dict)
     lidar: dict[str, Any] = field(default_factory=dict)
+
+    def radar_params(self) -> tuple[float | None, float, int | None]:
+        """``(resolution_m, range_offset_m, encoder_size)`` of the radar; None where not given."""
+        res, enc = self.radar.get("resolution_m"), self.radar.get("encoder_size")
+        return (None if res is None else float(res), float(self.radar.get("range_offset_m", 0.0)),
+                None if enc is None else int(enc))
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -78,7 +89,8 @@ def read_calib(path: str | Path) -> Calib:
     return Calib.from_dict(read_yaml(path) or {}, str(path))
 
 
-def _stamps(folder: Path, suffix: str) -> np.ndarray:
+def list_stamps(folder: Path, suffix: str) -> np.ndarray:
+    """Sorted int64 stamps of the files ``<stamp><suffix>`` in ``folder`` (none if it is missing)."""
     if not folder.is_dir():
         return np.zeros(0, dtype=np.int64)
     names = [p.name[: -len(suffix)] for p in folder.iterdir() if p.name.endswith(suffix)]
@@ -100,8 +112,8 @@ class SequenceFolder:
         self.calib = read_calib(self.path / "calib.yaml")
         truth_calib = self.path / "truth" / "calib.yaml"
         self.truth_calib: Calib | None = read_calib(truth_calib) if truth_calib.is_file() else None
-        self.radar_stamps_us = _stamps(self.path / "radar", ".png")
-        self.lidar_stamps_us = _stamps(self.path / "lidar", ".bin")
+        self.radar_stamps_us = list_stamps(self.path / "radar", ".png")
+        self.lidar_stamps_us = list_stamps(self.path / "lidar", ".bin")
 
     @property
     def has_truth(self) -> bool:
@@ -109,13 +121,9 @@ class SequenceFolder:
 
     def read_radar(self, stamp_us: int) -> PolarScan:
         """The polar scan whose reference time (middle azimuth) is ``stamp_us``."""
-        r = self.calib.radar
-        return read_polar_png(
-            self.path / "radar" / f"{stamp_us}.png",
-            resolution_m=float(r["resolution_m"]),
-            range_offset_m=float(r.get("range_offset_m", 0.0)),
-            encoder_size=int(r.get("encoder_size", 5600)),
-        )
+        res, offset, enc = self.calib.radar_params()
+        return read_polar_png(self.path / "radar" / f"{stamp_us}.png", resolution_m=res, range_offset_m=offset,
+                              encoder_size=DEFAULT_ENCODER_SIZE if enc is None else enc)
 
     def read_lidar(self, stamp_us: int, with_labels: bool = True) -> LidarScan:
         """The lidar sweep starting at ``stamp_us``, with its per-point times and (if present) labels."""

@@ -26,15 +26,8 @@ from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossConfigError, RossDataError
 from ross.sensors import lidar as lidar_io
 from ross.sensors.lidar import LidarScan
-from ross.sensors.navtech import PolarScan, read_polar_png
-from ross.sensors.sequence_folder import read_calib
-
-
-def _stamps(folder: Path, suffix: str) -> np.ndarray:
-    if not folder.is_dir():
-        return np.zeros(0, dtype=np.int64)
-    names = [p.name[: -len(suffix)] for p in folder.iterdir() if p.name.endswith(suffix)]
-    return np.array(sorted(int(n) for n in names if n.isdigit()), dtype=np.int64)
+from ross.sensors.navtech import DEFAULT_ENCODER_SIZE, PolarScan, read_polar_png
+from ross.sensors.sequence_folder import list_stamps, read_calib
 
 
 class FolderSequence(Recording):
@@ -48,19 +41,18 @@ class FolderSequence(Recording):
         if time_from_azimuth not in (None, "cw", "ccw"):
             raise RossConfigError(f"source.time_from_azimuth={time_from_azimuth!r}; expected cw, ccw or null")
         self.time_from_azimuth, self.period_us = time_from_azimuth, int(lidar_period_us)
-        self.radar_stamps = _stamps(self.path / "radar", ".png")
-        self.lidar_stamps = _stamps(self.path / "lidar", ".bin")
+        self.radar_stamps = list_stamps(self.path / "radar", ".png")
+        self.lidar_stamps = list_stamps(self.path / "lidar", ".bin")
         self.label_dir = next((self.path / d for d in ("labels", "lidar_labels") if (self.path / d).is_dir()), None)
         if len(self.radar_stamps) == 0 or len(self.lidar_stamps) == 0:
             raise RossDataError(f"{self.path}: needs radar/<t_us>.png and lidar/<t_us>.bin files "
                                 f"(found {len(self.radar_stamps)} and {len(self.lidar_stamps)})")
 
     def radar_scans(self) -> Iterator[PolarScan]:
-        r = self.calib.radar
+        res, offset, enc = self.calib.radar_params()
         for s in self.radar_stamps:
-            yield read_polar_png(self.path / "radar" / f"{s}.png", resolution_m=r.get("resolution_m"),
-                                 range_offset_m=float(r.get("range_offset_m", 0.0)),
-                                 encoder_size=int(r.get("encoder_size", 5600)))
+            yield read_polar_png(self.path / "radar" / f"{s}.png", resolution_m=res, range_offset_m=offset,
+                                 encoder_size=DEFAULT_ENCODER_SIZE if enc is None else enc)
 
     def lidar_scans(self) -> Iterator[LidarScan]:
         for s in self.lidar_stamps:
