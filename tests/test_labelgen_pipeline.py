@@ -21,7 +21,7 @@ from ross.datasets.labelgen.dataset import generate_labels
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.datasets.sources.twin import TwinRecording
 from ross.errors import RossConfigError, RossDataError
-from ross.yaml_io import write_yaml
+from ross.fileio import write_yaml
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from ross.sensors.poses import (
     write_tum_poses,
 )
 from ross.sensors.sequence_folder import Calib, SequenceFolder, SequenceFolderWriter
-from ross.yaml_io import read_yaml, write_yaml
+from ross.fileio import atomic_path, read_yaml, write_png, write_text, write_yaml
 
 RELLIS_CLASSES = {0, 3, 4, 17, 18, 19, 23, 31, 33}
 
@@ -207,6 +207,17 @@ def test_radar_without_bin_size_in_calib_is_one_clear_error(tmp_path: Path) -> N
     seq = SequenceFolder(path)
     with pytest.raises(RossDataError, match="needs resolution_m"):
         seq.read_radar(int(seq.radar_stamps_us[0]))
+
+
+def test_failed_writes_leave_nothing_behind(tmp_path: Path) -> None:
+    with pytest.raises(ValueError):
+        with atomic_path(tmp_path / "a.txt") as tmp:
+            tmp.write_text("half")
+            raise ValueError("killed")
+    with pytest.raises(RossDataError, match="b.png: could not write PNG"):
+        write_png(tmp_path / "b.png", np.zeros((2, 2, 7), np.uint8))  # 7 channels: not a PNG
+    write_text(tmp_path / "c.txt", "whole")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.txt"]
 
 
 def test_incomplete_sequence_refused(tmp_path: Path) -> None:

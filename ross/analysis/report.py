@@ -20,8 +20,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ross.analysis.results import RESULTS_NAME, atomic_write_text, read_results
+from ross.analysis.results import RESULTS_NAME, read_results
 from ross.errors import RossDataError
+from ross.fileio import write_text
 
 PAPER_ORDER = ("ch1cls3", "ch3cls3", "ch1cls2_1", "ch3cls2_1", "ch1cls2_2", "ch3cls2_2")
 PAPER_CLASSES = ("ground", "bushes", "obstacles")
@@ -116,7 +117,7 @@ def main(argv: list[str]) -> int:
     markdown = to_markdown(header, rows)
     print(markdown, end="")
     if args.out:
-        atomic_write_text(args.out, markdown)
+        write_text(args.out, markdown)
     if args.csv:
-        atomic_write_text(args.csv, to_csv(header, rows, [p for p, _ in found]))
+        write_text(args.csv, to_csv(header, rows, [p for p, _ in found]))
     return 0

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections.abc import Sequence
 from datetime import datetime, timezone
 from pathlib import Path
@@ -21,6 +20,7 @@ import torch
 
 from ross.analysis.metrics import named_metrics
 from ross.errors import RossDataError
+from ross.fileio import write_text
 
 RESULTS_NAME = "results.json"
 REQUIRED_KEYS = ("experiment", "classes", "iou", "acc", "miou", "macc", "aacc", "confusion_matrix", "split")
@@ -46,21 +46,10 @@ def build_results(*, experiment: str, class_names: Sequence[str], confusion: np.
     return _nan_to_none(doc)
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def write_results(run_dir: str | Path, doc: dict[str, Any]) -> Path:
     """Write ``doc`` as ``<run_dir>/results.json`` atomically; returns the path."""
     path = Path(run_dir) / RESULTS_NAME
-    atomic_write_text(path, json.dumps(doc, indent=2, default=str) + "\n")
+    write_text(path, json.dumps(doc, indent=2, default=str) + "\n")
     return path
 
 

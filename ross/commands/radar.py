@@ -16,15 +16,14 @@ Outputs are ``DIR/<input stem>.png``, each written to a temporary name and renam
 from __future__ import annotations
 
 import argparse
-import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from ross.errors import RossDataError
+from ross.fileio import write_png
 from ross.sensors.navtech import (
     DEFAULT_ENCODER_SIZE,
     KNOWN_RESOLUTIONS_M,
@@ -135,13 +134,8 @@ def cart(inputs: list[str], out_dir: str | Path, resolution_m: float, size_px: i
         scan = read_polar_png(job.path, resolution_m=job.resolution_m, range_offset_m=job.range_offset_m,
                               encoder_size=job.encoder_size)
         power = scan.power.astype(np.uint16) * np.uint16(257) if scan.power.dtype == np.uint8 else scan.power
-        image = to_cart(scan, power=np.ascontiguousarray(power, dtype=np.uint16))
         target = out / f"{job.path.stem}.png"
-        tmp = out / f".{job.path.stem}.tmp-{os.getpid()}.png"
-        if not cv2.imwrite(str(tmp), image.astype(np.uint16, copy=False)):
-            tmp.unlink(missing_ok=True)
-            raise RossDataError(f"{target}: could not write PNG")
-        os.replace(tmp, target)
+        write_png(target, to_cart(scan, power=power))
         written.append(target)
     return written
 

@@ -23,7 +23,7 @@ from ross.datasets.radarseg import RadarSegDataset, class_pixel_counts, power_hi
 from ross.datasets.transforms import BevAugment, Normalization, histogram_stats
 from ross.errors import RossConfigError, RossDataError
 from ross.taxonomy import build_remap
-from ross.yaml_io import read_yaml
+from ross.fileio import read_yaml
 
 SPLITS = ("train", "val", "test")
 HOW_TO_MAKE = (

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ross.errors import RossDataError
+from ross.fileio import write_text
 
 HEADER = "t_us,wx,wy,wz,ax,ay,az"
 
@@ -24,14 +25,9 @@ class ImuData:
 
 def write_imu_csv(path: str | Path, imu: ImuData) -> None:
     """Write ``imu.csv``; times as integers, values with full float precision."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        f.write(HEADER + "\n")
-        data = np.column_stack([imu.gyro, imu.accel])
-        for t, row in zip(imu.t_us.tolist(), data.tolist()):
-            f.write(f"{t}," + ",".join(f"{v:.9g}" for v in row) + "\n")
-    tmp.replace(path)
+    data = np.column_stack([imu.gyro, imu.accel])
+    lines = [f"{t}," + ",".join(f"{v:.9g}" for v in row) for t, row in zip(imu.t_us.tolist(), data.tolist())]
+    write_text(path, "\n".join([HEADER, *lines]) + "\n")
 
 
 def read_imu_csv(path: str | Path) -> ImuData:

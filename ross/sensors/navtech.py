@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from ross.errors import RossDataError
+from ross.fileio import write_png
 
 TWIN_META_COLS = 6
 OXFORD_META_COLS = 11
@@ -164,11 +165,7 @@ def encode_polar_png(scan: PolarScan) -> np.ndarray:
 
 def write_polar_png(path: str | Path, scan: PolarScan) -> None:
     """Write a scan as a ``ross16`` 16-bit PNG (atomically: temporary name, then rename)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp.png")
-    if not cv2.imwrite(str(tmp), encode_polar_png(scan)):
-        raise RossDataError(f"{path}: could not write PNG")
-    tmp.replace(path)
+    write_png(path, encode_polar_png(scan))
 
 
 # ----------------------------------------------------------------------------- Cartesian grid

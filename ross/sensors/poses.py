@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ross.errors import RossDataError
+from ross.fileio import write_text
 
 
 def _load(path: Path, columns: tuple[int, ...], what: str) -> np.ndarray:
@@ -58,12 +59,9 @@ def read_stamped_poses(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 def write_stamped_poses(path: str | Path, t_us: np.ndarray, poses: np.ndarray) -> None:
     """Write a stamped 3x4 trajectory (atomic)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as f:
-        for t, T in zip(np.asarray(t_us, dtype=np.int64).tolist(), poses):
-            f.write(f"{t} " + " ".join(f"{v:.10g}" for v in T[:3, :4].ravel()) + "\n")
-    tmp.replace(path)
+    lines = [f"{t} " + " ".join(f"{v:.10g}" for v in T[:3, :4].ravel())
+             for t, T in zip(np.asarray(t_us, dtype=np.int64).tolist(), poses)]
+    write_text(path, "".join(line + "\n" for line in lines))
 
 
 def read_kitti_poses(path: str | Path) -> np.ndarray:

@@ -67,7 +67,7 @@ from ross.sensors.rosbag_types import (
     typestore,
 )
 from ross.sensors.sequence_folder import Calib, SequenceFolder, read_calib
-from ross.yaml_io import write_yaml
+from ross.fileio import write_yaml
 
 __all__ = [
     "BagTopics",

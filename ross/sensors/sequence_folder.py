@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from ross.errors import RossDataError
+from ross.fileio import read_yaml, write_png, write_yaml
 from ross.geometry import require_rigid
 from ross.sensors import lidar as lidar_io
 from ross.sensors.imu import ImuData, read_imu_csv, write_imu_csv
@@ -36,7 +37,6 @@ from ross.sensors.navtech import (
     write_polar_png,
 )
 from ross.sensors.poses import read_stamped_poses, write_stamped_poses
-from ross.yaml_io import read_yaml, write_yaml
 
 META = "meta.yaml"
 
@@ -184,8 +184,8 @@ class SequenceFolderWriter:
     def write_radar(self, scan: PolarScan, truth_label: np.ndarray | None = None) -> None:
         write_polar_png(self.path / "radar" / f"{scan.stamp_us}.png", scan)
         if truth_label is not None:
-            cv2.imwrite(str(self.path / "truth" / "radar_labels" / f"{scan.stamp_us}.png"),
-                        np.ascontiguousarray(truth_label, dtype=np.uint8))
+            write_png(self.path / "truth" / "radar_labels" / f"{scan.stamp_us}.png",
+                      np.asarray(truth_label, dtype=np.uint8))
 
     def write_lidar(self, scan: LidarScan) -> None:
         lidar_io.write_bin(self.path / "lidar" / f"{scan.stamp_us}.bin", scan.points)

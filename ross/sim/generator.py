@@ -19,7 +19,7 @@ from ross.config import CONF_DIR, compose
 from ross.errors import RossConfigError
 from ross.sensors.poses import read_stamped_poses
 from ross.sensors.sequence_folder import META
-from ross.yaml_io import read_yaml, write_yaml
+from ross.fileio import read_yaml, write_yaml
 from ross.sim.sequence import VERSION, write_sequence
 
 SIM_CONFIG = "sim_config.yaml"

@@ -26,7 +26,7 @@ from ross.datasets.labelgen.pipeline import SequenceStats, config_hash, process_
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
 from ross.errors import RossConfigError, RossDataError, RossError
-from ross.yaml_io import read_yaml, write_yaml
+from ross.fileio import read_yaml, write_yaml
 
 LOCK_NAME = ".labels.lock"
 

@@ -12,7 +12,6 @@ truth and counts as a disagreement when it is the generated label):
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,15 @@ import cv2
 import h5py
 import numpy as np
 
-from ross.taxonomy import BUSHES, GROUND, IGNORE_INDEX, OBSTACLES, build_remap, colour_table
+from ross.fileio import write_png, write_text
+from ross.taxonomy import (
+    BUSHES,
+    GROUND,
+    IGNORE_INDEX,
+    OBSTACLES,
+    build_remap,
+    colour_table,
+)
 
 CLS3_NAMES = ["ground", "bushes", "obstacles"]
 CLS3_GROUPS = {"ground": list(GROUND), "bushes": list(BUSHES), "obstacles": list(OBSTACLES)}
@@ -115,10 +122,7 @@ def write_report(out_dir: Path, names: Sequence[str], summary: Mapping[str, Any]
         "config": {key: cfg.get(key) for key in ("source", "odometry", "lidar_labels", "projection", "accumulate",
                                                   "radar", "grid")},
     }
-    tmp = out_dir / ".labels_report.json.tmp"
-    with open(tmp, "w") as f:
-        json.dump(report, f, indent=2, default=str)
-    os.replace(tmp, out_dir / "labels_report.json")
+    write_text(out_dir / "labels_report.json", json.dumps(report, indent=2, default=str))
     first = next((n for n in names if per_seq[n].get("fidelity_cls3")), None) or (names[0] if names else None)
     if first is not None and (out_dir / f"{first}.h5").is_file():
         write_overlay(out_dir / f"{first}.h5", out_dir / "labels_overlay.png",
@@ -163,6 +167,4 @@ def write_overlay(h5_path: Path, png_path: Path, scans: int = 3) -> None:
     scale = max(1, 256 // rows[0].shape[0])
     if scale > 1:
         img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
-    tmp = png_path.with_name("." + png_path.name + ".tmp.png")
-    cv2.imwrite(str(tmp), img)
-    os.replace(tmp, png_path)
+    write_png(png_path, img)

@@ -21,7 +21,7 @@ from ross.errors import RossDataError
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan
 from ross.sensors.sequence_folder import Calib
-from ross.yaml_io import read_yaml
+from ross.fileio import read_yaml
 
 
 class Recording(ABC):
