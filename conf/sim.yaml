@@ -13,7 +13,6 @@ workers: 2               # processes (parallel over sequences)
 progress: true           # rich progress bars
 
 # --- what is generated (everything below is in sim_config.yaml / meta.yaml `config`)
-version: 1
 start_epoch_us: 1780000000000000   # 2026-05-28T20:26:40Z; + seed-dependent offset
 sequences:
   names: null          # null -> seq_00, seq_01, ...

@@ -221,8 +221,12 @@ def test_resume_refuse_and_overwrite(tmp_path):
     SequenceFolder(out / "seq_00").read_imu()
     with pytest.raises(RossError, match="different configuration"):
         generate(out, preset="quick", seed=2, overrides=TINY)
+    stale_bag = out / "rosbag2" / "seq_00" / "seq_00.mcap"  # an export of the old configuration
+    stale_bag.parent.mkdir(parents=True)
+    stale_bag.write_bytes(b"old")
     generate(out, preset="quick", seed=2, overrides=TINY + ["overwrite=true"])
     assert SequenceFolder(out / "seq_01").meta["seed"] == 2
+    assert not stale_bag.exists()  # not kept beside sequences it no longer matches
 
 
 def test_replay_real_warthog_trajectory(tmp_path, realdata):

@@ -10,6 +10,7 @@ import numpy as np
 
 from ross.sensors.navtech import PolarToCartesian
 from ross.sensors.sequence_folder import SequenceFolder
+from ross.sim.generator import sequence_names
 from ross.sim.sequence import build_sequence_world
 from ross.taxonomy import colour_table
 
@@ -38,7 +39,7 @@ def write_previews(cfg: Any, seq_dir: Path, out_dir: Path) -> list[Path]:
 
     out_dir.mkdir(parents=True, exist_ok=True)
     seq = SequenceFolder(seq_dir)
-    index = sorted(p.name for p in seq_dir.parent.iterdir() if (p / "meta.yaml").is_file()).index(seq_dir.name)
+    index = sequence_names(cfg).index(seq_dir.name)
     world, _, _, _ = build_sequence_world(cfg, int(cfg.seed), index)
     lut = colour_table() / 255.0
     written = []
