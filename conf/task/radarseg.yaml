@@ -2,7 +2,6 @@
 _target_: ross.tasks.radar_segmentation.RadarSegTask
 # false | true (median-frequency weights from the training split) | [w_0, ..., w_K-1]
 class_weights: false
-ignore_index: 255
 # weight of the auxiliary head's loss (model.aux_loss=true)
 aux_weight: 0.4
 # also log train/mIoU etc. per epoch (an argmax per step: ~5 % of a CPU training step)

@@ -62,7 +62,6 @@ class RadarSegTask(L.LightningModule):
         class_names: the K training class names (saved in checkpoints; eval.py checks them).
         class_weights: False (plain CE), True (median-frequency weights from the data module's
             training-split pixel frequencies, computed at fit start), or K explicit weights.
-        ignore_index: label of pixels without a class (255).
         aux_weight: factor of the auxiliary head's loss when the net returns one.
         train_metrics: also accumulate the training confusion matrix and log ``train/mIoU`` ...
             per epoch; it costs an argmax over the logits every step (~5 % of a CPU step).
@@ -72,8 +71,7 @@ class RadarSegTask(L.LightningModule):
 
     def __init__(self, net: nn.Module, optimizer: Callable[..., torch.optim.Optimizer] | None = None,
                  scheduler: Callable[..., Any] | None = None, *, class_names: Sequence[str],
-                 class_weights: bool | Sequence[float] = False, ignore_index: int = IGNORE_INDEX,
-                 aux_weight: float = 0.4, train_metrics: bool = False, experiment: str | None = None,
+                 class_weights: bool | Sequence[float] = False, aux_weight: float = 0.4, train_metrics: bool = False, experiment: str | None = None,
                  test_prefix: str = "test") -> None:
         super().__init__()
         class_names = [str(n) for n in class_names]
@@ -83,7 +81,7 @@ class RadarSegTask(L.LightningModule):
                 raise RossConfigError(f"task.class_weights has {len(class_weights)} values for "
                                       f"{len(class_names)} classes {class_names}")
         self.save_hyperparameters({"class_names": class_names, "class_weights": class_weights,
-                                   "ignore_index": int(ignore_index), "aux_weight": float(aux_weight),
+                                   "ignore_index": IGNORE_INDEX, "aux_weight": float(aux_weight),
                                    "train_metrics": bool(train_metrics), "experiment": experiment})
         self.net = net
         self.optimizer_factory = optimizer
@@ -94,7 +92,7 @@ class RadarSegTask(L.LightningModule):
         self.register_buffer("loss_weight", torch.tensor(initial, dtype=torch.float32), persistent=False)
         # keys "<stage>_cm": a ModuleDict key may not shadow nn.Module.train
         self.confmats = nn.ModuleDict({
-            f"{s}_cm": MulticlassConfusionMatrix(k, ignore_index=ignore_index, validate_args=False) for s in STAGES
+            f"{s}_cm": MulticlassConfusionMatrix(k, ignore_index=IGNORE_INDEX, validate_args=False) for s in STAGES
         })
         #: stage -> last epoch's (K, K) int64 confusion matrix ``M[true, pred]``
         self.confusion: dict[str, np.ndarray] = {}
@@ -123,7 +121,7 @@ class RadarSegTask(L.LightningModule):
         return out["out"] if isinstance(out, Mapping) else out
 
     def _loss(self, out: torch.Tensor | Mapping[str, torch.Tensor], mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        ii, w = self.hparams["ignore_index"], self._weight()
+        ii, w = IGNORE_INDEX, self._weight()
         logits, aux = (out["out"], out.get("aux")) if isinstance(out, Mapping) else (out, None)
         loss = segmentation_loss(logits, mask, w, ii)
         if aux is not None:
