@@ -84,24 +84,6 @@ def se2(x: float, y: float, yaw: float) -> np.ndarray:
     return T
 
 
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(M, 3, 3)`` of unit quaternions ``q (M, 4)`` in scipy's ``(x, y, z, w)`` order."""
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
-    R = np.empty((len(q), 3, 3))
-    R[:, 0, 0] = 1.0 - 2.0 * (yy + zz)
-    R[:, 0, 1] = 2.0 * (xy - wz)
-    R[:, 0, 2] = 2.0 * (xz + wy)
-    R[:, 1, 0] = 2.0 * (xy + wz)
-    R[:, 1, 1] = 1.0 - 2.0 * (xx + zz)
-    R[:, 1, 2] = 2.0 * (yz - wx)
-    R[:, 2, 0] = 2.0 * (xz - wy)
-    R[:, 2, 1] = 2.0 * (yz + wx)
-    R[:, 2, 2] = 1.0 - 2.0 * (xx + yy)
-    return R
-
-
 def interpolate_poses(times_us: np.ndarray, poses: np.ndarray, query_us: np.ndarray,
                       quats: np.ndarray | None = None) -> np.ndarray:
     """Poses ``(M, 4, 4)`` at ``query_us (M,)`` from a trajectory ``poses (N, 4, 4)`` at ``times_us (N,)``.
@@ -141,7 +123,7 @@ def interpolate_poses(times_us: np.ndarray, poses: np.ndarray, query_us: np.ndar
     q = w0[:, None] * q0 + w1[:, None] * q1
     out = np.zeros((len(query), 4, 4))
     out[:, 3, 3] = 1.0
-    out[:, :3, :3] = quat_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
+    out[:, :3, :3] = Rotation.from_quat(q / np.linalg.norm(q, axis=1, keepdims=True)).as_matrix()
     t0, t1 = poses[i0, :3, 3], poses[i0 + 1, :3, 3]
     out[:, :3, 3] = t0 + alpha[:, None] * (t1 - t0)
     return out

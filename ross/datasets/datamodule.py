@@ -17,6 +17,7 @@ from typing import Any
 import lightning as L
 import numpy as np
 import torch
+from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch.utils.data import DataLoader
 
 from ross.datasets.radarseg import RadarSegDataset, class_pixel_counts, power_histogram
@@ -34,28 +35,9 @@ HOW_TO_MAKE = (
 
 def _plain(node: Any) -> Any:
     """An OmegaConf node (or anything) as plain Python containers."""
-    try:
-        from omegaconf import DictConfig, ListConfig, OmegaConf
-
-        if isinstance(node, (DictConfig, ListConfig)):
-            return OmegaConf.to_container(node, resolve=True)
-    except ImportError:  # pragma: no cover - omegaconf ships with hydra
-        pass
+    if isinstance(node, (DictConfig, ListConfig)):
+        return OmegaConf.to_container(node, resolve=True)
     return node
-
-
-def _ensure_dataset_function():
-    """``ross.datasets.labelgen.ensure_dataset`` (the contract's name), imported on first use.
-
-    Falls back to the module that defines it, ``ross.datasets.labelgen.dataset``, while the
-    package does not re-export it.
-    """
-    import importlib
-
-    package = importlib.import_module("ross.datasets.labelgen")
-    if hasattr(package, "ensure_dataset"):
-        return package.ensure_dataset
-    return importlib.import_module("ross.datasets.labelgen.dataset").ensure_dataset
 
 
 class RadarSegDataModule(L.LightningDataModule):
@@ -196,7 +178,7 @@ class RadarSegDataModule(L.LightningDataModule):
         """Run label generation when ``generate`` is set, then check every split's files exist."""
         if self.generate is not None:
             try:
-                ensure_dataset = _ensure_dataset_function()
+                from ross.datasets.labelgen import ensure_dataset
             except (ImportError, AttributeError) as e:
                 raise RossConfigError(
                     f"label generation is unavailable (ross.datasets.labelgen.ensure_dataset: {e}); "
@@ -286,5 +268,3 @@ class RadarSegDataModule(L.LightningDataModule):
     def test_dataloader(self) -> DataLoader:
         return self.dataloader("test")
 
-    def predict_dataloader(self) -> DataLoader:
-        return self.dataloader("test")

@@ -260,8 +260,3 @@ class PolarToCartesian:
         """Cartesian image ``(size_px, size_px)`` in the dtype of ``power`` (default: the scan's)."""
         map_x, map_y, order = self.maps(scan)
         return remap_polar(scan.power if power is None else power, order, map_x, map_y)
-
-
-def polar_to_cartesian(scan: PolarScan, size_px: int, resolution_m: float) -> np.ndarray:
-    """One-off polar→Cartesian conversion; use :class:`PolarToCartesian` for many scans."""
-    return PolarToCartesian(size_px, resolution_m)(scan)

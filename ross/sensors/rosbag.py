@@ -168,9 +168,9 @@ def _imu_message(store: Typestore, t_us: int, gyro: np.ndarray, accel: np.ndarra
     )
 
 
-def _radar_messages(store: Typestore, seq: SequenceFolder, first_counter: int = 0) -> Iterator[tuple[int, Any]]:
+def _radar_messages(store: Typestore, seq: SequenceFolder) -> Iterator[tuple[int, Any]]:
     Msg = store.types[NAVTECH_MSGTYPE]
-    counter = first_counter
+    counter = 0
     last_t = None
     for stamp in seq.radar_stamps_us.tolist():
         scan = seq.read_radar(stamp)
@@ -440,7 +440,6 @@ class BagRecording:
         prev_counter: int | None = None
 
         def finish() -> PolarScan | None:
-            nonlocal encoder_size
             if not enc:
                 return None
             e = np.asarray(enc, dtype=np.int64)

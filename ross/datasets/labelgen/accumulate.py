@@ -13,7 +13,7 @@ import numba as nb
 import numpy as np
 
 from ross.datasets.labelgen.timing import Trajectory
-from ross.datasets.labelgen.voxels import ID_TO_INDEX, XY_OFF, Z_OFF, _pack, _reduce, num_buckets
+from ross.datasets.labelgen.voxels import ID_TO_INDEX, XY_OFF, Z_OFF, _pack, _reduce, _vote_index, num_buckets
 from ross.errors import RossDataError
 from ross.sensors.lidar import LidarScan
 
@@ -21,7 +21,7 @@ _UNIT = np.empty(0, dtype=np.uint32)  # weights of one point each
 
 
 @nb.njit(cache=True, nogil=True)
-def _sweep_keys(points, pose_idx, R, t, lab_idx, min_r2, max_r2, inv_voxel):
+def _sweep_keys(points, pose_idx, R, t, labels, lut, min_r2, max_r2, inv_voxel):
     n = points.shape[0]
     keys = np.empty(n, dtype=np.int64)
     frac = np.empty((n, 3), dtype=np.float32)
@@ -34,8 +34,8 @@ def _sweep_keys(points, pose_idx, R, t, lab_idx, min_r2, max_r2, inv_voxel):
         if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
             nonfinite += 1
             continue
-        li = lab_idx[i]
-        if li == 0 or li == 255:
+        li = _vote_index(labels[i], lut)
+        if li < 0:
             continue
         r2 = x * x + y * y + z * z
         if r2 == 0.0 or r2 < min_r2 or r2 > max_r2:
@@ -44,7 +44,7 @@ def _sweep_keys(points, pose_idx, R, t, lab_idx, min_r2, max_r2, inv_voxel):
         wx = R[k, 0, 0] * x + R[k, 0, 1] * y + R[k, 0, 2] * z + t[k, 0]
         wy = R[k, 1, 0] * x + R[k, 1, 1] * y + R[k, 1, 2] * z + t[k, 1]
         wz = R[k, 2, 0] * x + R[k, 2, 1] * y + R[k, 2, 2] * z + t[k, 2]
-        key, ax, ay, az = _pack(wx * inv_voxel, wy * inv_voxel, wz * inv_voxel, np.int64(li))
+        key, ax, ay, az = _pack(wx * inv_voxel, wy * inv_voxel, wz * inv_voxel, li)
         if key == -1:
             bad = i
             break
@@ -93,10 +93,9 @@ def sweep_pairs(scan: LidarScan, labels: np.ndarray, trajectory: Trajectory, vox
     """
     uniq, inverse = distinct_offsets(scan.time_offset_us)
     poses = trajectory.at(scan.stamp_us + uniq.astype(np.int64))
-    lab_idx = ID_TO_INDEX[np.clip(labels, 0, 255).astype(np.intp)]
     keys, frac, nonfinite, bad, used = _sweep_keys(
         np.ascontiguousarray(scan.points), inverse, np.ascontiguousarray(poses[:, :3, :3]),
-        np.ascontiguousarray(poses[:, :3, 3]), lab_idx, float(min_range_m) ** 2, float(max_range_m) ** 2,
+        np.ascontiguousarray(poses[:, :3, 3]), np.asarray(labels), ID_TO_INDEX, float(min_range_m) ** 2, float(max_range_m) ** 2,
         1.0 / voxel_m)
     if nonfinite and not drop_nonfinite:
         raise RossDataError(f"{where}: {nonfinite} points with NaN/inf coordinates "

@@ -176,8 +176,8 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
     odo_cfg = cfg.get("odometry") or {"kind": "truth"}
     traj = estimate_trajectory(rec, odo_cfg, raw_dir=Path(cfg.get("raw_dir", ".")),
                                progress=lambda: report("odometry", 1, rec.num_lidar_scans()))
-    truth = rec.truth_poses("lidar")
-    if truth is not None and str(odo_cfg.get("kind")) != "truth":
+    truth = rec.truth_poses("lidar") if str(odo_cfg.get("kind")) != "truth" else None
+    if truth is not None:
         try:
             stats.odometry = trajectory_errors(traj, Trajectory(*truth))
         except RossDataError as e:  # no overlap with truth: reported, and caught below for the lidar
@@ -206,11 +206,9 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
             stats.voxels = len(vmap)
             t = stats.tick("vote", t)
             maps: Callable[[PolarScan], VoxelMap] = lambda scan: vmap
-            lidar_span = (traj.start_us, traj.end_us)
         else:
-            window = _WindowMaps(sweeps(), float(window_s), voxel_m, min_points, stats)
+            window = _WindowMaps(sweeps(), float(window_s), voxel_m, min_points)
             maps = window
-            lidar_span = (traj.start_us, traj.end_us)
         for scan in scans:
             t0_us, t1_us = int(scan.azimuth_time_us.min()), int(scan.azimuth_time_us.max())
             if not radar_traj.covers(t0_us, t1_us):
@@ -238,7 +236,7 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
         if stats.scans == 0:
             raise RossDataError(
                 f"sequence {rec.name}: lidar and radar times do not overlap: no radar scan lies within the "
-                f"odometry/lidar time span [{lidar_span[0]}, {lidar_span[1]}] us ({stats.skipped_scans} scans skipped)"
+                f"odometry/lidar time span [{traj.start_us}, {traj.end_us}] us ({stats.skipped_scans} scans skipped)"
             )
     return stats
 
@@ -261,8 +259,7 @@ def _checked_radar(rec: Recording) -> Iterator[PolarScan]:
 class _WindowMaps:
     """Per radar scan, the voxel map of the sweeps overlapping ``[t - W, t + W]`` (one pass)."""
 
-    def __init__(self, sweeps: Iterator, window_s: float, voxel_m: float, min_points: int,
-                 stats: SequenceStats) -> None:
+    def __init__(self, sweeps: Iterator, window_s: float, voxel_m: float, min_points: int) -> None:
         if not window_s > 0:
             raise RossConfigError(f"accumulate.window_s={window_s}; expected a positive number of seconds or null")
         self.sweeps, self.w_us = sweeps, int(window_s * 1e6)

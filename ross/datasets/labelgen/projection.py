@@ -170,7 +170,6 @@ def label_image(points_radar: np.ndarray, labels: np.ndarray, size_px: int, reso
     if limit is not None:
         inside = _within_range(size_px, float(resolution_m), float(limit))
         valid &= inside
-        label = np.where(inside, label, 0).astype(np.uint8)
     label = np.where(valid, label, 0).astype(np.uint8)
     return label, valid
 

@@ -328,14 +328,14 @@ class VoxelMap:
     def __len__(self) -> int:
         return len(self.label)
 
-    def centres(self, index: np.ndarray | slice = slice(None), centroid: bool = True) -> np.ndarray:
-        """``(K, 3)`` float64 world positions of the voxels at ``index``: the centroid of their
-        winning label's points, or (``centroid=False``) the voxel centre."""
+    def centres(self, centroid: bool = True) -> np.ndarray:
+        """``(M, 3)`` float64 world positions of the voxels: the centroid of their winning label's
+        points, or (``centroid=False``) the voxel centre. Computed once per map (and order)."""
         xyz = self._positions.get(centroid)
-        if xyz is None:  # once per map (and per order), not once per radar scan
+        if xyz is None:
             off = self.offset.astype(np.float64) if centroid else 0.5
             xyz = self._positions[centroid] = (self.ijk.astype(np.float64) + off) * self.voxel_m
-        return xyz[index]
+        return xyz
 
     def near(self, x_m: float, y_m: float, radius_m: float) -> np.ndarray:
         """Indices of voxels in the tiles that overlap the square ``|x - x_m|, |y - y_m| <= radius_m``."""
@@ -385,11 +385,6 @@ class VoxelVote:
     def held_pairs(self) -> int:
         """Entries in the buffer: the distinct pairs of the last compaction plus those added since."""
         return self._held
-
-    @property
-    def nbytes(self) -> int:
-        """Bytes of the buffer."""
-        return self._keys.nbytes + self._counts.nbytes + self._sums.nbytes
 
     def add_pairs(self, pair_keys: np.ndarray, pair_counts: np.ndarray, pair_sums: np.ndarray) -> None:
         """Merge reduced ``(pair_key, count, frac_sum)`` arrays (from :func:`reduce_points`)."""

@@ -69,10 +69,5 @@ class TwinSource(Source):
             raise RossDataError(f"{self.raw_dir}: no complete sequence folders (<name>/{META}) found")
         return names
 
-    def incomplete(self) -> list[str]:
-        """Sequence folders without ``meta.yaml`` (a killed twin run)."""
-        return sorted(p.name for p in self.raw_dir.iterdir() if p.is_dir() and (p / "radar").is_dir()
-                      and not (p / META).is_file())
-
     def open(self, name: str) -> TwinRecording:
         return TwinRecording(self.raw_dir / name)
