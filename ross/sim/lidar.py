@@ -140,11 +140,9 @@ def simulate_sweep(world: World, model: LidarModel, pose_t_us: np.ndarray, T_wor
     label[gi] = world.terrain.material_at(p[gi, 0], p[gi, 1])
     normal[gi] = world.terrain.normal_at(p[gi, 0], p[gi, 1])
     oi = valid & ~ground
-    obj_label = np.zeros(len(t), np.uint16)
     for kno, prims in enumerate(world.scene.kinds()):
         sel = oi & (hits.kind == kno)
-        obj_label[sel] = prims.label[hits.index[sel]]
-    label[oi] = obj_label[oi]
+        label[sel] = prims.label[hits.index[sel]]
     normal[oi] = object_normals(world.scene, p[oi], ObjectHits(hits.t[oi], hits.kind[oi], hits.index[oi]))
     cos_inc = np.abs(np.sum(normal * d, axis=1))
     rho = REFLECTIVITY[label]

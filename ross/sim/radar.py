@@ -172,7 +172,7 @@ def elevation(r: np.ndarray, dz: np.ndarray, k: np.ndarray, zz: np.ndarray) -> n
     return np.arcsin(np.clip((r * k + dz * zz) / np.sqrt(r * r + dz * dz), -1, 1))
 
 
-def backscatter(world: World, model: RadarModel, T: np.ndarray, az: np.ndarray, parts: dict | None = None) -> np.ndarray:
+def backscatter(world: World, model: RadarModel, T: np.ndarray, az: np.ndarray) -> np.ndarray:
     """Noise-free relative return power ``(A, bins)`` for radar poses ``T (A, 4, 4)`` at azimuths ``az``."""
     S = model.sub_rays
     sig_az = model.beam_az / 2.3548
@@ -240,9 +240,6 @@ def backscatter(world: World, model: RadarModel, T: np.ndarray, az: np.ndarray, 
     gamma_hard = O_GAMMA[lab] * strength * face
     gamma_veg = np.where(ras.canopy[iy, ix], VEG_GAMMA["tree"], VEG_GAMMA["bush"]) * strength
     p_obj = np.where(hard, gamma_hard, np.where(veg, gamma_veg, 0.0)) * span
-    if parts is not None:
-        parts.update(ground=p_ground, obj=p_obj, hard=hard, veg=veg, trans=trans, horizon=horizon, e_top=e_top,
-                     e_bot=e_bot, e_g=e_g, span=span, lab=lab)
     p = (p_ground + p_obj) * trans * inside * r ** (-model.range_exponent)
     p = np.tensordot(p, w_s, axes=([1], [0]))  # (A, bins)
     # azimuth beam pattern across neighbouring azimuths (circular) and range point-spread

@@ -71,12 +71,10 @@ def march_terrain(terrain: Terrain, o: np.ndarray, d: np.ndarray, t_max: np.ndar
     t = np.full(M, float(t_min))
     p = o + t[:, None] * d
     c = p[:, 2] - terrain.height_at(p[:, 0], p[:, 1])
-    t_prev, c_prev = t.copy(), c.copy()
     below0 = c <= 0
     t_hit[below0] = t_min
     keep = ~below0
     act, t, c = act[keep], t[keep], c[keep]
-    t_prev, c_prev = t.copy(), c.copy()
     zmax = terrain.z_max
     xa, xb, ya, yb = terrain.extent
     for _ in range(max_iter):

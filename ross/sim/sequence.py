@@ -87,7 +87,7 @@ def build_sequence_world(cfg: Any, seed: int, index: int) -> tuple[World, np.nda
     span = float(cfg.trajectory.lead_s) * 2e6 + n_scans * radar_period + 2e5
     t_us = t0 + np.arange(0, int(span) + dt, dt, dtype=np.int64)
     motion = plan(cfg, t_us, rng)
-    wcfg = cfg.world.copy() if hasattr(cfg.world, "copy") else cfg.world
+    wcfg = cfg.world.copy()
     if not bool(cfg.world.scene_fixed):
         scenes = list(cfg.sequences.scenes)
         wcfg.scene = scenes[index % len(scenes)]

@@ -27,9 +27,7 @@ class Terrain:
         self._gx = gx.astype(np.float32)
         self._gy = gy.astype(np.float32)
         self.z_max = float(self.height.max())
-        self.z_min = float(self.height.min())
         slope = np.hypot(gx, gy)
-        self.slope_max = float(slope.max())
         # local slope bound on 8 m tiles, dilated by one tile (for ray marching)
         t = max(1, int(round(8.0 / self.res)))
         ny, nx = slope.shape
