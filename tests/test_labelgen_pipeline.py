@@ -81,6 +81,25 @@ def test_fresh_files_are_skipped_and_stale_ones_rebuilt(raw, tmp_path):
     assert summary["built"] == []
 
 
+def test_inputs_outside_the_config_also_decide_freshness(raw, tmp_path):
+    from ross.sensors.poses import write_stamped_poses
+
+    t, T = TwinRecording(raw / "seq_a").truth_poses("lidar")
+    poses = tmp_path / "seq_a.txt"
+    write_stamped_poses(poses, t, T)
+    odo = {"kind": "poses_file", "format": "stamped", "path": str(tmp_path / "{sequence}.txt")}
+    out = tmp_path / "h5"
+    generate_labels(_cfg(raw, out, sequences=["seq_a"], odometry=odo))
+    _, summary = generate_labels(_cfg(raw, out, sequences=["seq_a"], odometry=odo,
+                                      splits={"train": ["seq_a"]}))  # splits only write splits.yaml
+    assert summary["skipped_fresh"] == ["seq_a"]
+    T2 = T.copy()
+    T2[:, 0, 3] += 0.5  # another trajectory in the same file name
+    write_stamped_poses(poses, t, T2)
+    _, summary = generate_labels(_cfg(raw, out, sequences=["seq_a"], odometry=odo))
+    assert summary["built"] == ["seq_a"]
+
+
 def test_a_killed_run_leaves_nothing_half_written_and_resumes(raw, tmp_path, monkeypatch):
     out = tmp_path / "h5"
     calls = {"n": 0}

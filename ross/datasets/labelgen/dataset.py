@@ -109,7 +109,7 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
         todo = []
         for name in names:
             rec = source.open(name)
-            h = config_hash(cfg, rec.fingerprint())
+            h = config_hash(cfg, rec)
             path = out_dir / f"{name}.h5"
             if is_fresh(path, h) and not cfg.get("overwrite", False):
                 summary["skipped_fresh"].append(name)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ross.datasets.labelgen.timing import Trajectory
-from ross.datasets.sources.base import Recording
+from ross.datasets.sources.base import Recording, file_fingerprint
 from ross.errors import RossConfigError, RossDataError
 from ross.geometry import absolute_trajectory_error, relative_pose_error
 from ross.sensors.poses import read_kitti_poses, read_stamped_poses, read_tum_poses
@@ -34,6 +34,14 @@ def truth_odometry(rec: Recording, cfg: Mapping[str, Any], **_: Any) -> Trajecto
 
 def _expand(pattern: str, rec: Recording, raw_dir: Path) -> Path:
     return Path(str(pattern).format(sequence=rec.name, raw_dir=raw_dir))
+
+
+def odometry_files_fingerprint(rec: Recording, cfg: Mapping[str, Any], raw_dir: Path) -> str | None:
+    """Fingerprint of the trajectory files a ``poses_file`` odometry reads (None for other kinds)."""
+    if cfg.get("kind") != "poses_file":
+        return None
+    paths = [_expand(cfg[k], rec, raw_dir) for k in ("path", "times") if cfg.get(k)]
+    return file_fingerprint([p for p in paths if p.is_file()]) + f"-{sum(p.is_file() for p in paths)}"
 
 
 def poses_file_odometry(rec: Recording, cfg: Mapping[str, Any], *, raw_dir: Path, **_: Any) -> Trajectory:

@@ -26,7 +26,7 @@ import numpy as np
 from ross.datasets.h5format import VERSION as H5_VERSION
 from ross.datasets.h5format import SequenceWriter
 from ross.datasets.labelgen.lidar_labels import make_labeller
-from ross.datasets.labelgen.odometry import estimate_trajectory, trajectory_errors
+from ross.datasets.labelgen.odometry import estimate_trajectory, odometry_files_fingerprint, trajectory_errors
 from ross.datasets.labelgen.projection import ProjectionConfig, label_image, voxels_in_radar_frame
 from ross.datasets.labelgen.radar_image import RadarImager
 from ross.datasets.labelgen.accumulate import sweep_pairs
@@ -40,14 +40,18 @@ from ross.sensors.navtech import PolarScan, grid_coordinates, xy_to_pixel
 #: bump when the generated content changes for the same config (part of the config hash)
 LABELGEN_VERSION = 1
 #: config keys that do not change the files (not hashed)
-_UNHASHED = {"raw_dir", "out_dir", "workers", "progress", "report", "overwrite", "sequences"}
+_UNHASHED = {"raw_dir", "out_dir", "workers", "progress", "report", "overwrite", "sequences", "splits", "sim"}
 
 
-def config_hash(cfg: Mapping[str, Any], fingerprint: str) -> str:
-    """Hash of what determines a sequence file: the label config, the recording and the versions."""
+def config_hash(cfg: Mapping[str, Any], rec: Recording) -> str:
+    """Hash of what determines a sequence file: the label config, the recording (its content
+    fingerprint and calibrations), the odometry's trajectory files, and the versions."""
     relevant = {k: v for k, v in cfg.items() if k not in _UNHASHED}
-    blob = json.dumps({"cfg": relevant, "rec": fingerprint, "labelgen": LABELGEN_VERSION, "h5": H5_VERSION},
-                      sort_keys=True, default=str)
+    calibs = [None if c is None else c.to_dict() for c in (rec.calib, rec.truth_calib)]
+    blob = json.dumps({"cfg": relevant, "rec": rec.fingerprint(), "calib": calibs,
+                       "odometry_files": odometry_files_fingerprint(rec, cfg.get("odometry") or {},
+                                                                     Path(cfg.get("raw_dir", "."))),
+                       "labelgen": LABELGEN_VERSION, "h5": H5_VERSION}, sort_keys=True, default=str)
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
@@ -188,7 +192,7 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
     sweeps = _SweepReader(rec, cfg, traj)
     scans = _checked_radar(rec)
     with_truth = rec.has_truth
-    writer_cfg = {"hash": config_hash(cfg, rec.fingerprint()),
+    writer_cfg = {"hash": config_hash(cfg, rec),
                   "labelgen": {k: v for k, v in cfg.items() if k not in _UNHASHED}}
     with SequenceWriter(out_path, sequence=rec.name, size_px=size_px, resolution_m=res,
                         config=writer_cfg, with_truth=with_truth) as writer:

@@ -80,7 +80,8 @@ class FolderSequence(Recording):
         return len(self.lidar_stamps)
 
     def fingerprint(self) -> str:
-        files = [p for p in self.path.iterdir() if p.is_file()]
+        dirs = [self.path, self.path / "radar", self.path / "lidar", self.label_dir]
+        files = [p for d in dirs if d is not None and d.is_dir() for p in d.iterdir() if p.is_file()]
         return file_fingerprint(files) + f"-{len(self.radar_stamps)}-{len(self.lidar_stamps)}"
 
 
