@@ -134,8 +134,7 @@ def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any
     if workers == 1:
         with _Progress(show) as bar:
             for name, path in todo:
-                results[name] = _run_one(cfg, name, str(path), bar.queue)
-                bar.drain()
+                results[name] = _run_one(cfg, name, str(path), bar)  # inline: updates the bars as it goes
         return results
     import multiprocessing as mp
 
@@ -162,7 +161,8 @@ def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any
 
 
 class _Progress:
-    """Rich progress bars fed by ``(sequence, stage, advance, total)`` messages on a queue."""
+    """Rich progress bars fed by ``(sequence, stage, advance, total)`` messages: from worker
+    processes through :attr:`queue` (shown by :meth:`drain`), inline through :meth:`put`."""
 
     def __init__(self, show: bool, queue: Any = None) -> None:
         import queue as queue_mod
@@ -190,13 +190,17 @@ class _Progress:
                 item = self.queue.get(timeout=max(0.0, deadline - time.monotonic())) if timeout else self.queue.get_nowait()
             except (queue_mod.Empty, EOFError):
                 return
-            if self.progress is None:
-                continue
-            name, stage, n, total = item
-            key = (name, stage)
-            if key not in self.tasks:
-                self.tasks[key] = self.progress.add_task(f"{name} {stage}", total=total)
-            self.progress.advance(self.tasks[key], n)
+            self.put(item)
+
+    def put(self, item: tuple[str, str, int, int | None]) -> None:
+        """Show one ``(sequence, stage, advance, total)`` message now."""
+        if self.progress is None:
+            return
+        name, stage, n, total = item
+        key = (name, stage)
+        if key not in self.tasks:
+            self.tasks[key] = self.progress.add_task(f"{name} {stage}", total=total)
+        self.progress.advance(self.tasks[key], n)
 
     def __exit__(self, *exc: Any) -> None:
         self.drain()
