@@ -18,7 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from ross.analysis.plots import plot_confusion
 from ross.analysis.results import build_results, write_results
 from ross.errors import RossConfigError
-from ross.models.segmentation import load_net_checkpoint
+from ross.models.segmentation import load_net_checkpoint, read_checkpoint
 from ross.tasks.radar_segmentation import RadarSegTask
 from ross.utils.instantiate import instantiate, instantiate_dict
 
@@ -35,25 +35,13 @@ def build_task(cfg: DictConfig, net: torch.nn.Module, *, with_optimizer: bool = 
                        class_names=list(cfg.classes.names), experiment=cfg.get("name"))
 
 
-def checkpoint_class_names(path: str | Path) -> tuple[dict[str, Any], list[str] | None]:
-    """The loaded Lightning checkpoint at ``path`` and the class names saved in its hyper-parameters."""
-    path = Path(path).expanduser()
-    if not path.is_file():
-        raise RossConfigError(f"checkpoint {path} not found")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:
-        raise RossConfigError(f"checkpoint {path}: not a readable torch checkpoint ({e})") from None
-    names = (ckpt.get("hyper_parameters") or {}).get("class_names") if isinstance(ckpt, dict) else None
-    return ckpt, (list(names) if names is not None else None)
-
-
-def check_checkpoint_classes(path: str | Path, class_names: list[str]) -> None:
-    """Raise :class:`RossConfigError` unless the checkpoint was trained for ``class_names``."""
-    _, saved = checkpoint_class_names(path)
+def check_checkpoint_classes(path: str | Path, ckpt: Any, class_names: list[str]) -> None:
+    """Raise :class:`RossConfigError` unless the checkpoint ``ckpt`` (read from ``path``) was
+    trained for ``class_names``."""
+    saved = (ckpt.get("hyper_parameters") or {}).get("class_names") if isinstance(ckpt, dict) else None
     if saved is None:
         raise RossConfigError(f"checkpoint {path} records no class names (not a ross RadarSegTask checkpoint?)")
-    if saved != list(class_names):
+    if list(saved) != list(class_names):
         raise RossConfigError(
             f"checkpoint {path} was trained for classes {saved}, but the config has {list(class_names)}: "
             "choose the matching classes=... (or experiment=...)"
@@ -79,10 +67,11 @@ def evaluate(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
         L.seed_everything(cfg.seed, workers=True)
     ckpt_path = str(Path(str(cfg.ckpt_path)).expanduser())
     split = str(cfg.split)
-    check_checkpoint_classes(ckpt_path, list(cfg.classes.names))
+    ckpt = read_checkpoint(ckpt_path)
+    check_checkpoint_classes(ckpt_path, ckpt, list(cfg.classes.names))
     datamodule = instantiate(cfg.data)
     net = instantiate(cfg.model)
-    load_net_checkpoint(net, ckpt_path)
+    load_net_checkpoint(net, ckpt_path, ckpt)
     task = build_task(cfg, net, with_optimizer=False)
     task.test_prefix = split
     loggers = instantiate_dict(cfg.get("logger"))

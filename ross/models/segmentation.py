@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import torch
 import torch.nn.functional as F
@@ -50,20 +51,29 @@ class SegmentationNet(nn.Module):
         return {"out": out, "aux": aux}
 
 
-def load_net_checkpoint(net: nn.Module, checkpoint: str | Path) -> None:
-    """Initialise ``net`` from a local file: a plain ``state_dict`` or a Lightning checkpoint.
-
-    A Lightning checkpoint's ``state_dict`` keys ``net.*`` are used. Auxiliary-head weights are
-    dropped when ``net`` has no auxiliary head. Raises :class:`RossConfigError` naming the file
-    when it is missing, unreadable, or its tensors do not match the network.
-    """
+def read_checkpoint(checkpoint: str | Path) -> Any:
+    """The object in a local torch file (tensors only); :class:`RossConfigError` naming the file
+    when it is missing or unreadable."""
     path = Path(checkpoint).expanduser()
     if not path.is_file():
         raise RossConfigError(f"model checkpoint {path} not found")
     try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
+        return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # pickle / zip errors of all kinds
         raise RossConfigError(f"model checkpoint {path}: not a readable torch file ({e})") from None
+
+
+def load_net_checkpoint(net: nn.Module, checkpoint: str | Path, obj: Any = None) -> None:
+    """Initialise ``net`` from a local file: a plain ``state_dict`` or a Lightning checkpoint.
+
+    A Lightning checkpoint's ``state_dict`` keys ``net.*`` are used. Auxiliary-head weights are
+    dropped when ``net`` has no auxiliary head. ``obj``: the file's content when the caller has
+    read it already (:func:`read_checkpoint`). Raises :class:`RossConfigError` naming the file
+    when it is missing, unreadable, or its tensors do not match the network.
+    """
+    path = Path(checkpoint).expanduser()
+    if obj is None:
+        obj = read_checkpoint(path)
     state = obj.get("state_dict", obj) if isinstance(obj, dict) else None
     if not isinstance(state, dict):
         raise RossConfigError(f"model checkpoint {path}: expected a state_dict or a Lightning checkpoint")
