@@ -213,8 +213,7 @@ def polar_sample_maps(scan: PolarScan, range_m: np.ndarray, angle_rad: np.ndarra
 
 def remap_polar(power: np.ndarray, order: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """Bilinear samples of ``power (A, R)`` at the maps of :func:`polar_sample_maps` (0 outside)."""
-    src = power[order]
-    src = np.concatenate([src, src[:1]], axis=0)
+    src = power[np.append(order, order[0])]  # sorted rows, then the first again (one gather)
     if src.dtype not in (np.uint8, np.uint16, np.float32):
         src = src.astype(np.float32)
     return cv2.remap(src, cols, rows, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)

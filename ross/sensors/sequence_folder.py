@@ -140,7 +140,7 @@ class SequenceFolder:
             labels = lidar_io.read_label(label_path, num_points=len(points))
         columns = int(self.calib.lidar.get("columns", 0))
         ring = (np.arange(len(points)) // columns).astype(np.uint16) if columns else None
-        return LidarScan(stamp_us=int(stamp_us), points=points, time_offset_us=offsets.astype(np.int32),
+        return LidarScan(stamp_us=int(stamp_us), points=points, time_offset_us=offsets.astype(np.int32, copy=False),
                          labels=labels, ring=ring)
 
     def read_imu(self) -> ImuData:

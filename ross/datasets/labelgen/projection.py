@@ -46,9 +46,9 @@ NUM_LABELS = len(INDEX_TO_ID)
 class ProjectionConfig:
     """How voxels become a label image (see the module docstring). Angles in degrees, lengths in m."""
 
-    rule: str = "highest"
+    rule: str = "beam_highest"  # the defaults are conf/labels/projection/beam_highest.yaml's
     height_band_m: tuple[float, float] = (-3.0, 5.0)
-    beam_deg: tuple[float, float] = (-15.0, 15.0)
+    beam_deg: tuple[float, float] = (-30.0, 1.8)
     ground_classes: Sequence[str] = field(default_factory=lambda: list(GROUND))
     valid_dilation_px: int = 0
     per_azimuth_pose: bool = True
