@@ -157,6 +157,16 @@ def test_deskew_moves_each_point_with_its_own_time():
                      time_offset_us=np.array([0, 50_000], np.int32))
     world = deskew_to_world(scan, traj)
     np.testing.assert_allclose(world[:, 0], [2.0, 2.5], atol=1e-6)
+    # the label-generation kernel deskews the same way: the points land 0.5 m apart in the voxel map
+    from ross.datasets.labelgen.accumulate import sweep_pairs
+
+    off_edges = LidarScan(stamp_us=T0, points=np.array([[2.05, 0, 0, 0], [2.05, 0, 0, 0]], np.float32),
+                          time_offset_us=np.array([0, 50_000], np.int32))
+    vote = VoxelVote(0.1)
+    vote.add_pairs(*sweep_pairs(off_edges, np.array([3, 4]), traj, 0.1, 1.0, 80.0, False, "test")[:3])
+    vmap = vote.vote()
+    assert sorted(zip(vmap.ijk[:, 0].tolist(), vmap.label.tolist())) == [(20, 3), (25, 4)]
+    np.testing.assert_allclose(np.sort(vmap.centres()[:, 0]), [2.05, 2.55], atol=1e-4)
 
 
 def test_real_rellis_scan_projects_with_its_classes_where_its_points_are(realdata):
