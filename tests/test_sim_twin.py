@@ -203,6 +203,10 @@ def test_bad_inputs_each_one_clear_error(tmp_path):
         load_config(["preset=quick", f"out_dir={tmp_path}", "sequences.radar_scans=[-3,2]"])
     with pytest.raises(RossError, match="out_dir"):
         load_config(["preset=quick"])
+    with pytest.raises(RossError, match="trajectory.mode='spiral'"):
+        load_config(["preset=quick", f"out_dir={tmp_path}", "trajectory.mode=spiral"])
+    with pytest.raises(RossError, match="needs trajectory.file"):
+        load_config(["preset=quick", f"out_dir={tmp_path}", "trajectory.mode=file"])
     bad = tmp_path / "traj.txt"
     bad.write_text("1 2 3\n4 5 6\n")
     with pytest.raises(RossError, match="traj.txt"):

@@ -99,6 +99,10 @@ def validate(cfg: DictConfig) -> None:
         raise RossConfigError(f"workers={cfg.workers!r}: expected >= 1")
     if cfg.export not in (None, "rosbag2"):
         raise RossConfigError(f"export={cfg.export!r}: expected null or rosbag2")
+    if s.trajectory.mode not in ("random", "stops", "file"):
+        raise RossConfigError(f"trajectory.mode={s.trajectory.mode!r}: expected random, stops or file")
+    if s.trajectory.mode == "file" and s.trajectory.file is None:
+        raise RossConfigError("trajectory.mode=file needs trajectory.file=<stamped t_us + 3x4 poses file>")
     if s.trajectory.file is not None:
         read_stamped_poses(s.trajectory.file)  # RossDataError for a missing / malformed file
 
