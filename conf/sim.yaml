@@ -61,6 +61,7 @@ lidar:
   max_range_m: 120.0
   range_noise_m: 0.02
   dropout: 0.01
+  veg_free_path_m: 0.6 # mean depth a beam reaches into a bush or crown before it returns
 radar:
   model: navtech_cir_dev
   azimuths: 400
@@ -82,8 +83,7 @@ radar:
   truth_el_min_deg: -30.0  # truth: the vertical coverage counted as "in the beam"
   truth_el_max_deg: 1.8
   sub_rays: 3
-  looks: 1.6           # speckle: gamma-distributed intensity with this many looks
-  noise_looks: 4.0     # the receiver noise floor is averaged over this many looks
+  range_psf_bins: 1.4  # std (bins) of the range point-spread of the windowed FFT (power)
   noise_db: 0.0        # receiver noise floor (relative power scale, dB)
   dynamic_db: 80.0     # dB from 0 to 65535
   floor_offset_db: 12.0  # the noise floor sits this many dB above code 0

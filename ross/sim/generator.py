@@ -80,7 +80,7 @@ def validate(cfg: DictConfig) -> None:
         _positive(s.lidar[key], f"lidar.{key}")
     for key in ("azimuths", "encoder_size", "sub_rays"):
         _positive(s.radar[key], f"radar.{key}", integer=True)
-    for key in ("rate_hz", "resolution_m", "beam_az_deg", "beam_el_deg", "looks", "noise_looks", "dynamic_db"):
+    for key in ("rate_hz", "resolution_m", "beam_az_deg", "beam_el_deg", "range_psf_bins", "dynamic_db"):
         _positive(s.radar[key], f"radar.{key}")
     if s.radar.max_range_m is not None:
         _positive(s.radar.max_range_m, "radar.max_range_m")

@@ -5,6 +5,11 @@ turn at ``rate_hz``. Column ``c`` fires at ``stamp + c * period / columns`` and 
 azimuth ``π - 2π c / columns`` in the lidar frame (starting behind, spinning clockwise seen
 from above, like Ouster). Each column uses the vehicle pose at its own time, so a moving
 sweep is skewed exactly like a real one. Output is in the lidar frame at each point's time.
+
+Vegetation (bushes and tree canopies) is a porous volume of leaves and needles, not a shell: a
+beam entering it returns from an exponentially distributed depth (mean ``veg_free_path_m``,
+at most the chord through the crown), so a crown is sampled through its outer metre or two,
+as real LIDAR sees foliage.
 """
 
 from __future__ import annotations
@@ -40,13 +45,14 @@ class LidarModel:
     max_range_m: float = 120.0
     range_noise_m: float = 0.02
     dropout: float = 0.01
+    veg_free_path_m: float = 0.6
 
     @classmethod
     def from_cfg(cls, cfg: Any) -> "LidarModel":
         return cls(beams=int(cfg.beams), columns=int(cfg.columns), rate_hz=float(cfg.rate_hz),
                    fov_deg=float(cfg.fov_deg), min_range_m=float(cfg.min_range_m),
                    max_range_m=float(cfg.max_range_m), range_noise_m=float(cfg.range_noise_m),
-                   dropout=float(cfg.dropout))
+                   dropout=float(cfg.dropout), veg_free_path_m=float(cfg.veg_free_path_m))
 
     @property
     def period_us(self) -> int:
@@ -113,6 +119,22 @@ def _candidates(world: World, model: LidarModel, origin0: np.ndarray, yaw0: floa
     return out
 
 
+def _penetrate_vegetation(world: World, model: LidarModel, o: np.ndarray, d: np.ndarray, hits: ObjectHits,
+                          rng: np.random.Generator) -> None:
+    """Move hits on bushes and canopies an exponential depth into the crown (in place)."""
+    ell = world.scene.ellipsoids
+    if len(ell) == 0 or model.veg_free_path_m <= 0:
+        return
+    vegetation = world.canopy | (ell.label == NAME_TO_ID["bush"])
+    sel = np.where((hits.kind == 1) & np.isfinite(hits.t))[0]
+    sel = sel[vegetation[hits.index[sel]]]
+    if len(sel) == 0:
+        return
+    chord = ell.chord(o[sel], d[sel], hits.index[sel])
+    depth = rng.exponential(model.veg_free_path_m, len(sel))
+    hits.t[sel] += np.minimum(depth, chord)
+
+
 def simulate_sweep(world: World, model: LidarModel, pose_t_us: np.ndarray, T_world_lidar: np.ndarray,
                    stamp_us: int, rng: np.random.Generator) -> LidarScan:
     """One organised sweep starting at ``stamp_us`` from the dense lidar poses ``T_world_lidar``."""
@@ -128,6 +150,7 @@ def simulate_sweep(world: World, model: LidarModel, pose_t_us: np.ndarray, T_wor
     yaws = np.unwrap(np.arctan2(T_cols[:, 1, 0], T_cols[:, 0, 0]))
     cands = _candidates(world, model, origin0, yaw0, tilt, float(np.ptp(yaws)))
     hits = cast_objects(world.scene, o, d, cands)
+    _penetrate_vegetation(world, model, o, d, hits, rng)
     t_max = np.minimum(hits.t, model.max_range_m)
     t_ter = march_terrain(world.terrain, o, d, t_max, t_min=model.min_range_m)
     ground = np.isfinite(t_ter) & (t_ter <= hits.t)

@@ -18,9 +18,34 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 MAX_PLANES = 8
+
+
+@numba.njit(cache=True, nogil=True)
+def _ellipsoid_ray(o: np.ndarray, d: np.ndarray, k: np.ndarray, centre: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Entry distance of ray ``i`` into ellipsoid ``k[i]`` (inf for a miss or one behind the origin)."""
+    t = np.empty(len(k))
+    for i in range(len(k)):
+        a = 0.0
+        b = 0.0
+        c = -1.0
+        for j in range(3):
+            inv = 1.0 / axes[k[i], j]
+            oc = (o[i, j] - centre[k[i], j]) * inv
+            dc = d[i, j] * inv
+            a += dc * dc
+            b += oc * dc
+            c += oc * oc
+        disc = b * b - a * c
+        t[i] = np.inf
+        if disc >= 0.0:
+            ti = (-b - np.sqrt(disc)) / a
+            if ti > 0.0:
+                t[i] = ti
+    return t
 
 
 @dataclass
@@ -104,21 +129,17 @@ class Ellipsoids:
         return self.centre[:, 2] - self.axes[:, 2], self.centre[:, 2] + self.axes[:, 2]
 
     def ray(self, o: np.ndarray, d: np.ndarray, k: np.ndarray) -> np.ndarray:
+        return _ellipsoid_ray(np.ascontiguousarray(o, np.float64), np.ascontiguousarray(d, np.float64),
+                              np.ascontiguousarray(k, np.int64), np.ascontiguousarray(self.centre, np.float64),
+                              np.ascontiguousarray(self.axes, np.float64))
+
+    def chord(self, o: np.ndarray, d: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Length inside ellipsoid ``k`` of the line ``o + t d`` (0 for a miss); ``d`` unit."""
         inv = 1.0 / self.axes[k]
-        cen = self.centre[k]
-        a = np.zeros(len(k))
-        b = np.zeros(len(k))
-        c = np.full(len(k), -1.0)
-        for j in range(3):
-            oc = (o[:, j] - cen[:, j]) * inv[:, j]
-            dc = d[:, j] * inv[:, j]
-            a += dc * dc
-            b += oc * dc
-            c += oc * oc
-        disc = b * b - a * c
-        with np.errstate(invalid="ignore"):
-            t = (-b - np.sqrt(disc)) / a
-        return np.where((disc >= 0) & (t > 0), t, np.inf)
+        oc, dc = (o - self.centre[k]) * inv, d * inv
+        a, b, c = (dc * dc).sum(1), (oc * dc).sum(1), (oc * oc).sum(1) - 1.0
+        disc = np.clip(b * b - a * c, 0.0, None)
+        return 2.0 * np.sqrt(disc) / a
 
     def normal(self, p: np.ndarray, k: np.ndarray) -> np.ndarray:
         n = (p - self.centre[k]) / self.axes[k] ** 2

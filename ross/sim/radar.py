@@ -14,10 +14,18 @@ skirt below boresight and a sidelobe floor) over what is visible:
 * vegetation (bushes, canopies): volume scattering over the span, and a two-way attenuation
   of everything behind it.
 
-Hard objects and the terrain cast shadows (a running elevation horizon along range). The sum
-over sub-rays is blurred by the range point-spread function, multiplied by gamma speckle, the
-receiver noise is added, the power saturates, and the log power maps linearly to 16 bits.
-Powers are relative (the sensor's range compensation is folded into the model).
+Hard objects and the terrain cast shadows (a running elevation horizon along range).
+
+The receiver is coherent, so the image is made from complex amplitudes, not powers: each
+cell's scatterers add up to a circular Gaussian amplitude of the cell's mean power (fully
+developed speckle); the amplitudes are convolved with the azimuth beam pattern across
+neighbouring azimuths and with the range point-spread of the windowed FFT (``range_psf_bins``)
+along range, so speckle stays fully developed (exponential intensity) but is correlated over
+the beam and the PSF, as in a real Navtech scan. The receiver noise is complex Gaussian per
+azimuth, correlated along range by the same FFT window and independent across azimuths. The
+intensity saturates, and the log power maps linearly to 16 bits (``dynamic_db`` over 0..65535,
+the noise floor ``floor_offset_db`` above code 0). Powers are relative (the sensor's range
+compensation is folded into the model; ``range_exponent`` is what remains of the fall-off).
 """
 
 from __future__ import annotations
@@ -36,12 +44,12 @@ from ross.taxonomy import NAME_TO_ID
 ID = NAME_TO_ID
 #: ground backscatter: RELLIS id -> (γ, grazing exponent q, scattering layer height m: grass
 #: blades, clods and roughness act as a thin volume above the surface)
-GROUND_GAMMA = {"grass": (2.0, 0.6, 0.45), "dirt": (1.6, 0.8, 0.15), "mud": (1.0, 1.0, 0.10),
-                "puddle": (0.04, 2.0, 0.0), "asphalt": (0.3, 1.4, 0.03), "concrete": (0.4, 1.4, 0.03)}
+GROUND_GAMMA = {"grass": (0.5, 0.6, 0.45), "dirt": (0.4, 0.8, 0.15), "mud": (0.25, 1.0, 0.10),
+                "puddle": (0.01, 2.0, 0.0), "asphalt": (0.08, 1.4, 0.03), "concrete": (0.1, 1.4, 0.03)}
 #: object backscatter per unit elevation span (relative to grass)
-OBJECT_GAMMA = {"vehicle": 30.0, "building": 25.0, "barrier": 20.0, "pole": 25.0, "fence": 10.0, "object": 15.0,
-                "tree": 10.0, "log": 8.0, "rubble": 8.0, "person": 4.0, "bush": 2.0}
-VEG_GAMMA = {"bush": 0.8, "tree": 0.8}  # volume scattering (bush; tree canopy)
+OBJECT_GAMMA = {"vehicle": 16000.0, "building": 11000.0, "barrier": 7000.0, "pole": 8000.0, "fence": 2800.0,
+                "object": 4000.0, "tree": 1800.0, "log": 800.0, "rubble": 800.0, "person": 200.0, "bush": 2.0}
+VEG_GAMMA = {"bush": 0.25, "tree": 0.4}  # volume scattering (bush; tree canopy)
 
 
 def _table(entries: dict[str, float], default: float) -> np.ndarray:
@@ -75,8 +83,7 @@ class RadarModel:
     sidelobe: float
     skirt: float
     sub_rays: int
-    looks: float
-    noise_looks: float
+    range_psf_bins: float
     noise_db: float
     dynamic_db: float
     floor_offset_db: float
@@ -95,7 +102,8 @@ class RadarModel:
                    bins=int(np.ceil((max_range_m - float(cfg.range_offset_m)) / res)),
                    beam_az=np.radians(float(cfg.beam_az_deg)), beam_el=np.radians(float(cfg.beam_el_deg)),
                    boresight=np.radians(float(cfg.boresight_el_deg)), sidelobe=10 ** (float(cfg.sidelobe_db) / 10),
-                   skirt=10 ** (float(cfg.skirt_db) / 10), sub_rays=int(cfg.sub_rays), looks=float(cfg.looks), noise_looks=float(cfg.noise_looks),
+                   skirt=10 ** (float(cfg.skirt_db) / 10), sub_rays=int(cfg.sub_rays),
+                   range_psf_bins=float(cfg.range_psf_bins),
                    noise_db=float(cfg.noise_db), dynamic_db=float(cfg.dynamic_db),
                    floor_offset_db=float(cfg.floor_offset_db), saturation_db=float(cfg.saturation_db),
                    gain_db=float(cfg.gain_db), veg_atten_per_m=float(cfg.veg_atten_per_m), shadow=10 ** (float(cfg.shadow_db) / 10),
@@ -158,12 +166,54 @@ def simulate_scan(world: World, model: RadarModel, pose_t_us: np.ndarray, T_worl
     enc, t_az = scan_timing(model, start_us, rng)
     az = encoder_to_azimuth(enc, model.encoder_size)
     T = interpolate_poses(pose_t_us, T_world_radar, t_az)  # (A, 4, 4)
-    power = backscatter(world, model, T, az)
-    power = power * rng.gamma(model.looks, 1.0 / model.looks, power.shape)
-    power = power * 10 ** (model.gain_db / 10) + 10 ** (model.noise_db / 10) * rng.gamma(model.noise_looks, 1.0 / model.noise_looks, power.shape)
+    mean = backscatter(world, model, T, az) * 10 ** (model.gain_db / 10)
+    power = coherent_image(mean, 10 ** (model.noise_db / 10), model, rng)
     return PolarScan(power=model.to_code(power), azimuth_rad=az, azimuth_time_us=t_az,
                      resolution_m=model.resolution_m, range_offset_m=model.range_offset_m, encoder=enc,
                      encoder_size=model.encoder_size, valid=np.ones(len(az), bool))
+
+
+def _circular_gaussian(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """Unit-power complex circular Gaussian samples (``E|z|² = 1``)."""
+    return (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2.0)
+
+
+def _convolve(z: np.ndarray, kernel: np.ndarray, axis: int, circular: bool) -> np.ndarray:
+    """``z`` convolved with a centred odd-length ``kernel`` along ``axis`` (circular or zero-padded)."""
+    h = len(kernel) // 2
+    if circular:
+        return sum(w * np.roll(z, j, axis=axis) for j, w in zip(range(-h, h + 1), kernel))
+    pad = [(0, 0)] * z.ndim
+    pad[axis] = (h, h)
+    zp = np.pad(z, pad)
+    n = z.shape[axis]
+    return sum(w * np.take(zp, np.arange(h - j, h - j + n), axis=axis) for j, w in zip(range(-h, h + 1), kernel))
+
+
+def amplitude_kernels(model: RadarModel, azimuths: int) -> tuple[np.ndarray, np.ndarray]:
+    """Amplitude point-spread kernels across azimuths (the horizontal beam) and along range
+    (the windowed FFT), each normalised to unit energy so a uniform scene keeps its mean power.
+
+    A power pattern of std ``σ`` is an amplitude pattern of std ``σ·√2``."""
+    sig_az = model.beam_az / 2.3548 / (2 * np.pi / azimuths) * np.sqrt(2.0)
+    sig_r = max(model.range_psf_bins, 1e-3) * np.sqrt(2.0)
+    out = []
+    for sig in (sig_az, sig_r):
+        h = max(1, int(np.ceil(3 * sig)))
+        k = np.exp(-0.5 * (np.arange(-h, h + 1) / max(sig, 1e-3)) ** 2)
+        out.append(k / np.sqrt((k * k).sum()))
+    return out[0], out[1]
+
+
+def coherent_image(mean_power: np.ndarray, noise_power: float, model: RadarModel,
+                   rng: np.random.Generator) -> np.ndarray:
+    """Measured intensity ``(A, bins)`` of cells with ``mean_power``: fully developed speckle
+    convolved (as amplitudes) with the beam and the range PSF, plus range-correlated receiver noise."""
+    k_az, k_r = amplitude_kernels(model, mean_power.shape[0])
+    z = np.sqrt(mean_power) * _circular_gaussian(rng, mean_power.shape)
+    z = _convolve(_convolve(z, k_az, axis=0, circular=True), k_r, axis=1, circular=False)
+    noise = _convolve(_circular_gaussian(rng, mean_power.shape), k_r, axis=1, circular=False)
+    return np.abs(z + np.sqrt(noise_power) * noise) ** 2
 
 
 def elevation(r: np.ndarray, dz: np.ndarray, k: np.ndarray, zz: np.ndarray) -> np.ndarray:
@@ -173,7 +223,8 @@ def elevation(r: np.ndarray, dz: np.ndarray, k: np.ndarray, zz: np.ndarray) -> n
 
 
 def backscatter(world: World, model: RadarModel, T: np.ndarray, az: np.ndarray) -> np.ndarray:
-    """Noise-free relative return power ``(A, bins)`` for radar poses ``T (A, 4, 4)`` at azimuths ``az``."""
+    """Mean relative return power ``(A, bins)`` of each azimuth's own slot and range bin (before
+    speckle, beam and range spread) for radar poses ``T (A, 4, 4)`` at azimuths ``az``."""
     S = model.sub_rays
     sig_az = model.beam_az / 2.3548
     half_step = np.pi / len(az)  # sub-rays cover this azimuth's own slot; the beam blur comes after
@@ -241,13 +292,4 @@ def backscatter(world: World, model: RadarModel, T: np.ndarray, az: np.ndarray) 
     gamma_veg = np.where(ras.canopy[iy, ix], VEG_GAMMA["tree"], VEG_GAMMA["bush"]) * strength
     p_obj = np.where(hard, gamma_hard, np.where(veg, gamma_veg, 0.0)) * span
     p = (p_ground + p_obj) * trans * inside * r ** (-model.range_exponent)
-    p = np.tensordot(p, w_s, axes=([1], [0]))  # (A, bins)
-    # azimuth beam pattern across neighbouring azimuths (circular) and range point-spread
-    step = 2 * np.pi / len(az)
-    sig = sig_az / step
-    ka = np.exp(-0.5 * (np.arange(-3, 4) / max(sig, 1e-3)) ** 2)
-    ka /= ka.sum()
-    p = sum(w * np.roll(p, j, axis=0) for j, w in zip(range(-3, 4), ka))
-    kr = np.array([0.05, 0.2, 0.5, 0.2, 0.05])
-    p = sum(w * np.roll(p, j, axis=1) for j, w in zip(range(-2, 3), kr))
-    return p
+    return np.tensordot(p, w_s, axes=([1], [0]))  # (A, bins)

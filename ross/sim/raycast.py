@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ross.sim.primitives import Scene
@@ -22,6 +23,18 @@ class ObjectHits:
     index: np.ndarray
 
 
+@numba.njit(cache=True, nogil=True)
+def _keep_nearest(t: np.ndarray, ri: np.ndarray, pi: np.ndarray, kno: int, t_best: np.ndarray,
+                  kind: np.ndarray, index: np.ndarray) -> None:
+    """Per ray ``ri[i]``, keep the nearest hit ``t[i]`` (primitive ``pi[i]`` of kind ``kno``); in place."""
+    for i in range(len(t)):
+        r = ri[i]
+        if t[i] < t_best[r]:
+            t_best[r] = t[i]
+            kind[r] = kno
+            index[r] = pi[i]
+
+
 def cast_objects(scene: Scene, o: np.ndarray, d: np.ndarray,
                  candidates: list[tuple[np.ndarray, np.ndarray]]) -> ObjectHits:
     """Nearest primitive hit of each ray among ``candidates[kind] = (ray_idx, prim_idx)`` pairs."""
@@ -33,17 +46,8 @@ def cast_objects(scene: Scene, o: np.ndarray, d: np.ndarray,
         if len(ri) == 0:
             continue
         t = prims.ray(o[ri], d[ri], pi)
-        ok = np.isfinite(t)
-        ri, pi, t = ri[ok], pi[ok], t[ok]
-        order = np.argsort(-t, kind="stable")  # nearest written last
-        ri, pi, t = ri[order], pi[order], t[order]
-        better = t < t_best[ri]
-        ri, pi, t = ri[better], pi[better], t[better]
-        t_best[ri] = t
-        kind[ri] = kno
-        index[ri] = pi
-        # a later entry of the same ray written before could be farther; the descending sort
-        # makes the last write per ray the nearest of this kind
+        _keep_nearest(t, np.ascontiguousarray(ri, np.int64), np.ascontiguousarray(pi, np.int64), kno,
+                      t_best, kind, index)
     return ObjectHits(t=t_best, kind=kind, index=index)
 
 

@@ -22,7 +22,7 @@ from ross.sim.trajectory import base_poses, plan_random, plan_replay, plan_stops
 from ross.sim.truth import truth_label
 from ross.sim.world import World, build_world
 
-VERSION = 1
+VERSION = 2
 
 
 @dataclass

@@ -6,7 +6,11 @@ one ``numpy.random.Generator``: the same seed gives the same world.
 
 Scene types (``world.scene``): ``open`` (grassland, sparse trees), ``wooded`` (trail through
 trees and undergrowth), ``mixed`` (like RELLIS-3D's site: grass, bushes, tree lines, some
-man-made structures). Object densities are per hectare and scaled by ``world.density``.
+man-made structures), ``trail`` (the ROSS paper's course: a wooded off-road trail lined by
+broadleaf trees and conifers whose canopies reach down to the ground, dense bush patches,
+fallen logs, and some vehicles, buildings, barriers and fences at its side). Object densities
+are per hectare and scaled by ``world.density``; ``conifer`` and ``bush_patch`` are clusters
+(a conifer: trunk and a canopy from near the ground; a patch: 6-16 bushes within a few metres).
 """
 
 from __future__ import annotations
@@ -33,6 +37,8 @@ SCENES: dict[str, dict[str, float]] = {
                "vehicle": 0.2, "building": 0.05, "person": 0.8},
     "mixed": {"tree": 22, "bush": 70, "log": 5, "rubble": 5, "pole": 3, "fence": 1.2, "barrier": 1.5,
               "vehicle": 1.0, "building": 0.4, "person": 1.5},
+    "trail": {"tree": 200, "conifer": 350, "bush": 120, "bush_patch": 18, "log": 35, "rubble": 6, "pole": 3,
+              "fence": 3, "barrier": 3, "vehicle": 3, "building": 1.2, "person": 0.8},
 }
 
 
@@ -184,6 +190,28 @@ def _sample_sites(rng, terrain: Terrain, dist: np.ndarray, n: int, clearance: fl
     return cand[ok][:n]
 
 
+def _add_conifers(b: _Builder, rng: np.random.Generator, hgt: Any, sites: np.ndarray, s: Any) -> None:
+    """Conifers: a trunk and a tall canopy ellipsoid whose lower skirt reaches the ground."""
+    for x, y in sites:
+        g, h = float(hgt(x, y)), rng.uniform(4.0, 9.0)
+        a = rng.uniform(1.2, 2.4)
+        b.cylinder(x, y, g - 0.3, g + 0.8 * h, rng.uniform(0.1, 0.25), ID["tree"], s())
+        b.ellipsoid(x, y, g + 0.35 * h, a, a * rng.uniform(0.8, 1.2), 0.65 * h, ID["tree"], s(), canopy=True)
+
+
+def _add_bush_patches(b: _Builder, rng: np.random.Generator, hgt: Any, sites: np.ndarray, s: Any,
+                      path_distance: Any, clearance: float) -> None:
+    """Dense undergrowth: 6-16 bushes scattered within 2-5 m of each site, none on the path."""
+    for x, y in sites:
+        spread = rng.uniform(2.0, 5.0)
+        for _ in range(int(rng.integers(6, 17))):
+            px, py = x + rng.normal(0, spread / 2), y + rng.normal(0, spread / 2)
+            a, c = rng.uniform(0.6, 1.4), rng.uniform(0.4, 1.0)
+            if path_distance(px, py) < clearance + a:
+                continue
+            b.ellipsoid(px, py, float(hgt(px, py)) + 0.6 * c, a, a * rng.uniform(0.7, 1.3), c, ID["bush"], s())
+
+
 def build_world(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray, reflectors: Any = None) -> World:
     """The whole world around ``path_xy`` (``cfg`` = the ``world`` config node)."""
     scene_type = str(cfg.scene)
@@ -198,7 +226,7 @@ def build_world(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray, reflect
     b = _Builder()
 
     def count(name: str) -> int:
-        return int(rng.poisson(dens[name] * area_ha))
+        return int(rng.poisson(dens.get(name, 0.0) * area_ha)) if name in dens else 0
 
     def s(lo: float = 0.6, hi: float = 1.6) -> float:
         return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
@@ -212,6 +240,14 @@ def build_world(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray, reflect
     for x, y in _sample_sites(rng, terrain, dist, count("bush"), clear + 1.6, near):
         a, c = rng.uniform(0.5, 1.6), rng.uniform(0.4, 1.0)
         b.ellipsoid(x, y, float(hgt(x, y)) + 0.6 * c, a, a * rng.uniform(0.7, 1.3), c, ID["bush"], s())
+    _add_conifers(b, rng, hgt, _sample_sites(rng, terrain, dist, count("conifer"), clear + 1.5, near), s)
+    def path_distance(px: float, py: float) -> float:
+        ix = int(np.clip(np.rint((px - terrain.x0) / terrain.res), 0, dist.shape[1] - 1))
+        iy = int(np.clip(np.rint((py - terrain.y0) / terrain.res), 0, dist.shape[0] - 1))
+        return float(dist[iy, ix])
+
+    _add_bush_patches(b, rng, hgt, _sample_sites(rng, terrain, dist, count("bush_patch"), clear + 4.0, near), s,
+                      path_distance, clear)
     for x, y in _sample_sites(rng, terrain, dist, count("log"), clear + 2.5, near):
         g, dia = float(hgt(x, y)), rng.uniform(0.25, 0.5)
         b.box(x, y, g - 0.1, g + dia, rng.uniform(2, 5), dia, rng.uniform(0, np.pi), ID["log"], s())
