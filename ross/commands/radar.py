@@ -11,6 +11,11 @@ Range-bin size: ``oxford8`` scans use their dataset's known width (3768 bins: 0.
 or else ``radar.resolution_m`` of the ``calib.yaml`` in the scan's sequence folder (the parent
 of ``radar/``), which also gives ``range_offset_m`` and ``encoder_size``.
 Outputs are ``DIR/<input stem>.png``, each written to a temporary name and renamed.
+
+``ross radar compare INPUT... --out FILE.png --resolution-m R --size-px N [--bin-resolution-m B]``
+draws the scans side by side on the same Cartesian grid (same metres per pixel), each in its
+own grey scale (its 1st to 99.9th percentile of the dB-linear power): e.g. a twin scan beside a
+real Oxford or Boreas scan.
 """
 
 from __future__ import annotations
@@ -140,6 +145,40 @@ def cart(inputs: list[str], out_dir: str | Path, resolution_m: float, size_px: i
     return written
 
 
+def compare(inputs: list[str], out: str | Path, resolution_m: float, size_px: int,
+            bin_resolution_m: float | None = None) -> Path:
+    """One PNG with the scans of ``inputs`` side by side on the same grid; returns its path."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from ross.fileio import atomic_path
+
+    if resolution_m <= 0 or size_px <= 0:
+        raise RossDataError(f"--resolution-m and --size-px must be positive, got {resolution_m}, {size_px}")
+    jobs = _plan(_collect_inputs(inputs), bin_resolution_m)
+    to_cart = PolarToCartesian(size_px, resolution_m)
+    fig = Figure(figsize=(4.2 * len(jobs), 4.6), dpi=110)
+    FigureCanvasAgg(fig)
+    half = size_px * resolution_m / 2
+    for i, job in enumerate(jobs):
+        scan = read_polar_png(job.path, resolution_m=job.resolution_m, range_offset_m=job.range_offset_m,
+                              encoder_size=job.encoder_size)
+        img = to_cart(scan, power=scan.power.astype(np.float32))
+        inside = img[img > 0]
+        lo, hi = np.percentile(inside, [1, 99.9]) if inside.size else (0.0, 1.0)
+        ax = fig.add_subplot(1, len(jobs), i + 1)
+        ax.imshow(img, cmap="gray", vmin=lo, vmax=max(hi, lo + 1), extent=(half, -half, -half, half))
+        ax.set_title(f"{job.path.parent.parent.name}/{job.path.name}"[-42:], fontsize=8)
+        ax.set_xlabel("y (m, left)")
+        ax.set_ylabel("x (m, forward)")
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png")
+    return out
+
+
 def main(argv: list[str]) -> int:
     """Entry point of ``ross radar``."""
     parser = argparse.ArgumentParser(prog="ross radar", description="Radar tools.")
@@ -153,8 +192,16 @@ def main(argv: list[str]) -> int:
     p.add_argument("--size-px", type=int, required=True, help="Cartesian image side (pixels)")
     p.add_argument("--bin-resolution-m", type=float, default=None,
                    help="range-bin size (m) of 16-bit scans (default: calib.yaml of their sequence folder)")
+    c = sub.add_parser("compare", help="scans side by side on the same Cartesian grid, one PNG")
+    c.add_argument("inputs", nargs="+", metavar="INPUT", help="polar scan PNG files or folders of them")
+    c.add_argument("--out", required=True, help="output PNG")
+    c.add_argument("--resolution-m", type=float, required=True, help="Cartesian pixel size (m)")
+    c.add_argument("--size-px", type=int, required=True, help="Cartesian image side (pixels)")
+    c.add_argument("--bin-resolution-m", type=float, default=None, help="range-bin size (m) of 16-bit scans")
     args = parser.parse_args(argv)
-    if args.command == "cart":
+    if args.command == "compare":
+        print(f"wrote {compare(args.inputs, args.out, args.resolution_m, args.size_px, args.bin_resolution_m)}")
+    elif args.command == "cart":
         written = cart(args.inputs, args.out_dir, args.resolution_m, args.size_px, args.bin_resolution_m)
         print(f"wrote {len(written)} Cartesian PNG{'s' if len(written) != 1 else ''} to {args.out_dir}")
     return 0
