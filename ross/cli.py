@@ -18,6 +18,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("ross.sim.command", "generate digital-twin sequences (Hydra overrides)"),
     "radar": ("ross.commands.radar", "radar tools: `ross radar cart` polar -> Cartesian PNGs"),
     "labels": ("ross.datasets.labelgen.command", "generate radar labels and HDF5 files (Hydra overrides)"),
+    "baseline": ("ross.commands.baseline", "majority / threshold / CFAR baselines -> results.json"),
+    "analyze": ("ross.commands.analyze", "`ross analyze intensity` (Fig. 5), `ross analyze radar-stats`"),
 }
 
 

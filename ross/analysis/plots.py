@@ -46,3 +46,52 @@ def plot_confusion(confusion: np.ndarray, class_names: Sequence[str], path: str 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     return path
+
+
+#: the paper's Fig. 6 layout: ch1 configurations on the top row, ch3 on the bottom
+FIG6_GRID = (("ch1cls3", "ch1cls2_1", "ch1cls2_2"), ("ch3cls3", "ch3cls2_1", "ch3cls2_2"))
+
+
+def confusion_grid_figure(docs: Sequence[dict]) -> Figure:
+    """The paper's Fig. 6: the row-normalised confusion matrices (true rows, predicted columns,
+    % per cell) of the six configurations of :data:`FIG6_GRID`, taken from ``results.json``
+    documents ``docs`` by ``experiment``; a missing one leaves an empty titled panel."""
+    from ross.analysis.report import row_label  # local: report.main imports this module
+
+    by_name = {str(d["experiment"]): d for d in docs}
+    fig = Figure(figsize=(14, 9), dpi=110)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(FIG6_GRID), len(FIG6_GRID[0]))
+    for row, names in zip(axes, FIG6_GRID):
+        for ax, name in zip(row, names):
+            doc = by_name.get(name)
+            if doc is None:
+                ax.set_title(f"{row_label(name)} (no results)")
+                ax.set_xticks([])
+                ax.set_yticks([])
+                continue
+            classes = list(doc["classes"])
+            norm = row_normalise(np.asarray(doc["confusion_matrix"], dtype=np.float64))
+            k = len(classes)
+            ax.imshow(norm, cmap="Blues", vmin=0.0, vmax=1.0)
+            ax.set_xticks(range(k), labels=classes, rotation=20, ha="right")
+            ax.set_yticks(range(k), labels=classes)
+            ax.set_xlabel("predicted")
+            ax.set_ylabel("true")
+            for i in range(k):
+                for j in range(k):
+                    ax.text(j, i, f"{100 * norm[i, j]:.1f}%", ha="center", va="center",
+                            color="white" if norm[i, j] > 0.5 else "black")
+            ax.set_title(row_label(name))
+    fig.tight_layout()
+    return fig
+
+
+def plot_confusion_grid(docs: Sequence[dict], path: str | Path) -> Path:
+    """Write :func:`confusion_grid_figure` of ``docs`` as a PNG to ``path`` (atomically)."""
+    fig = confusion_grid_figure(docs)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    return path

@@ -1,10 +1,12 @@
-"""``ross report RUNS_DIR [--out FILE] [--csv FILE] [--split SPLIT]``: the ROSS paper's Table 1.
+"""``ross report RUNS_DIR [--out FILE] [--csv FILE] [--split SPLIT] [--fig6 FILE.png]``: the ROSS paper's Table 1.
 
 Every ``results.json`` below ``RUNS_DIR`` becomes a row: Ch1Cls3, Ch3Cls3, Ch1Cls2-1,
 Ch3Cls2-1, Ch1Cls2-2, Ch3Cls2-2 in that order, then any other experiment by name. Columns are
 the IoU of Ground, Bushes, Obstacles, then mIoU and mAcc, in percent with two decimals. A
 merged class (``obstacles+bushes``) is written under each of its columns and marked, e.g.
 ``61.94 (obstacles+bushes)``. Class parts other than the paper's three get columns of their own.
+
+``--fig6`` also writes the paper's Fig. 6 (the six configurations' confusion matrices, 2 x 3).
 
 When several results share an experiment (and split), the newest wins: the latest
 ``created`` time written in the file, then the file's modification time.
@@ -111,6 +113,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--out", type=Path, help="also write the Markdown table to this file")
     parser.add_argument("--csv", type=Path, help="write the table as CSV to this file")
     parser.add_argument("--split", help="only results of this split (val, test, ...)")
+    parser.add_argument("--fig6", type=Path, help="also write the paper's Fig. 6 confusion grid to this PNG")
     args = parser.parse_args(argv)
     found = collect(args.runs_dir, args.split)
     header, rows = table_rows([doc for _, doc in found])
@@ -120,4 +123,8 @@ def main(argv: list[str]) -> int:
         write_text(args.out, markdown)
     if args.csv:
         write_text(args.csv, to_csv(header, rows, [p for p, _ in found]))
+    if args.fig6:
+        from ross.analysis.plots import plot_confusion_grid  # matplotlib: only when asked
+
+        plot_confusion_grid([doc for _, doc in found], args.fig6)
     return 0
