@@ -5,10 +5,10 @@ defaults:
   - data: twin
   - input: ch1
   - classes: cls3
-  - model: deeplabv3
+  - model: deeplabv3_compact
   - task: radarseg
-  - optimizer: sgd
-  - scheduler: poly
+  - optimizer: adamw
+  - scheduler: cosine
   - callbacks: default
   - logger: csv
   - trainer: default

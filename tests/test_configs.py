@@ -17,8 +17,23 @@ EXPECTED = {
 }
 
 
-def test_the_six_experiment_files_exist() -> None:
-    assert {p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")} == set(EXPECTED)
+RECIPES = {"study_cpu": "study", "paper_gpu": "paper"}
+
+
+def test_the_six_experiment_files_and_the_recipes_exist() -> None:
+    assert {p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")} == set(EXPECTED) | set(RECIPES)
+
+
+@pytest.mark.parametrize("recipe,preset", sorted(RECIPES.items()))
+@pytest.mark.parametrize("experiment", ["ch1cls3", "ch3cls2_1"])
+def test_recipe_composes_with_any_configuration(recipe: str, preset: str, experiment: str) -> None:
+    """A recipe sets data and length, never the configuration: input= and classes= still choose it,
+    and the reported model is not selected on the val split (no monitored checkpoint)."""
+    frames, cls = experiment[2], experiment[3:]
+    cfg = compose("train", [f"experiment={recipe}", f"input=ch{frames}", f"classes={cls}"])
+    assert cfg.name == experiment and cfg.data.generate.sim.preset == preset
+    assert cfg.model.in_channels == int(frames) and cfg.model.num_classes == len(EXPECTED[experiment][1])
+    assert cfg.callbacks.model_checkpoint.monitor is None
 
 
 @pytest.mark.parametrize("config", ["train", "eval"])
@@ -41,7 +56,9 @@ def test_group_overrides_name_the_run() -> None:
 
 def test_train_defaults() -> None:
     cfg = compose("train", ["data.root=/d"])
-    assert cfg.model._target_ == "ross.models.deeplabv3" and cfg.model.backbone == "resnet50"
+    # the CPU recipe (docs/architecture.md): compact DeepLabv3, AdamW + cosine, sqrt class weights
+    assert cfg.model._target_ == "ross.models.deeplabv3_compact" and cfg.model.output_stride == 4
+    assert cfg.optimizer._target_ == "torch.optim.AdamW" and cfg.task.class_weights == "sqrt"
     assert cfg.optimized_metric == "val/mIoU" and cfg.seed is not None
     assert cfg.callbacks.model_checkpoint.monitor == "val/mIoU" and cfg.callbacks.model_checkpoint.save_last
     assert cfg.logger.csv._target_.endswith("CSVLogger")
@@ -84,12 +101,14 @@ def test_optimizer_and_scheduler_are_partials(optimizer: str, scheduler: str) ->
     cfg = compose("train", [f"optimizer={optimizer}", f"scheduler={scheduler}", "data.root=/d"])
     opt = instantiate(cfg.optimizer)(params=[torch.nn.Parameter(torch.zeros(1))])
     if scheduler != "none":
-        sched = instantiate(cfg.scheduler)(opt, total_steps=10)
-        lr0 = opt.param_groups[0]["lr"]
-        for _ in range(10):
+        total = 200  # longer than any configured warm-up
+        sched = instantiate(cfg.scheduler)(opt, total_steps=total)
+        lr0, peak = float(cfg.optimizer.lr), 0.0
+        for _ in range(total):
             opt.step()
             sched.step()
-        assert opt.param_groups[0]["lr"] < lr0 * 0.05
+            peak = max(peak, opt.param_groups[0]["lr"])
+        assert peak > 0.9 * lr0 and opt.param_groups[0]["lr"] < lr0 * 0.05
     else:
         assert not cfg.scheduler
 

@@ -16,7 +16,7 @@ from ross.taxonomy import IGNORE_INDEX, build_remap
 from ross.train import train
 from train_fixtures import compose_run, make_data, run_script, tiny_overrides
 
-EVAL_OVERRIDES = ["data=h5", "model.backbone=mobilenet_v3_large", "trainer=cpu", "trainer.enable_progress_bar=false"]
+EVAL_OVERRIDES = ["data=h5", "model=deeplabv3_compact", "model.width=8", "trainer=cpu", "trainer.enable_progress_bar=false"]
 
 
 @pytest.fixture(scope="module")

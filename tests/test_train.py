@@ -116,7 +116,7 @@ def test_debug_configs_run(data_root: Path, tmp_path: Path, debug: str) -> None:
 
 def test_train_script_reports_a_user_error_in_one_line(tmp_path: Path) -> None:
     res = run_script("train.py", ["data=h5", f"data.root={tmp_path / 'missing'}", f"paths.log_dir={tmp_path}",
-                                  "model.backbone=mobilenet_v3_large", "trainer=cpu"])
+                                  "model.width=8", "trainer=cpu"])
     assert res.returncode == 2, res.stderr[-2000:]
     lines = [ln for ln in res.stderr.splitlines() if ln.startswith("train.py: error:")]
     assert len(lines) == 1 and "missing: data root not found" in lines[0]
@@ -127,9 +127,8 @@ def test_the_task_learns_a_learnable_problem(tmp_path: Path) -> None:
     """Training must really fit: radar power determines the class (bright blobs = trees, mid =
     bushes, dark = grass); overfitting one batch drives the loss far below chance (ln 3 ≈ 1.1).
 
-    (Only the training loss is checked: MobileNetV3's BatchNorm momentum of 0.01 leaves its
-    running statistics near their initial values after a few dozen steps, so eval-mode
-    predictions of so short a run say nothing about the task.)
+    (Only the training loss is checked: BatchNorm running statistics lag after a few dozen
+    steps, so eval-mode predictions of so short a run say nothing about the task.)
     """
     from h5_fixtures import write_sequence
 

@@ -1,6 +1,6 @@
 """Composing tiny training/eval configs on HDF5 fixture data (shared by the training-side tests).
 
-``tiny_overrides`` makes any configuration CPU-sized: MobileNetV3 DeepLab, 64x64 fixture
+``tiny_overrides`` makes any configuration CPU-sized: a width-8 compact DeepLabv3, 64x64 fixture
 files, batch 2, a few steps, no workers, run folders under ``tmp``.
 """
 
@@ -28,7 +28,7 @@ def tiny_overrides(data_root: Path, steps: int = 2) -> list[str]:
     """Overrides that make a training run take seconds on two CPU cores."""
     return [
         "data=h5", f"data.root={data_root}", "data.batch_size=2", "data.num_workers=0",
-        "model.backbone=mobilenet_v3_large", "trainer=cpu", f"trainer.max_steps={steps}",
+        "model=deeplabv3_compact", "model.width=8", "trainer=cpu", f"trainer.max_steps={steps}",
         f"trainer.val_check_interval={steps}", "trainer.log_every_n_steps=1",
         "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false",
     ]

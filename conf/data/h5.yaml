@@ -7,7 +7,7 @@ splits:
   train: null
   val: null
   test: null
-batch_size: 4
+batch_size: 8
 num_workers: 0
 pin_memory: false
 seed: ${oc.select:seed,0}

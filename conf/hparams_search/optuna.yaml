@@ -18,7 +18,8 @@ hydra:
       _target_: optuna.samplers.TPESampler
       seed: 1234
       n_startup_trials: 10
+    # keys every optimizer config has (AdamW default, SGD): lr and weight decay, and the batch
     params:
-      optimizer.lr: interval(0.001, 0.05)
-      optimizer.momentum: interval(0.8, 0.95)
-      data.batch_size: choice(2, 4, 8)
+      optimizer.lr: interval(0.0005, 0.01)
+      optimizer.weight_decay: interval(0.00001, 0.001)
+      data.batch_size: choice(4, 8, 16)

@@ -5,6 +5,8 @@ see :mod:`ross.models.segmentation` for the builders shipped.
 """
 
 from ross.models.adapt import adapt_first_conv
+from ross.models.deeplab_compact import CompactDeepLabV3, deeplabv3_compact
 from ross.models.segmentation import SegmentationNet, deeplabv3, fcn, load_net_checkpoint, lraspp
 
-__all__ = ["SegmentationNet", "adapt_first_conv", "deeplabv3", "fcn", "load_net_checkpoint", "lraspp"]
+__all__ = ["CompactDeepLabV3", "SegmentationNet", "adapt_first_conv", "deeplabv3", "deeplabv3_compact", "fcn",
+           "load_net_checkpoint", "lraspp"]

@@ -41,15 +41,24 @@ def segmentation_loss(logits: torch.Tensor, mask: torch.Tensor, weight: torch.Te
     return total / denom.clamp_min(1e-12)
 
 
-def weights_from_frequencies(frequencies: Sequence[float]) -> list[float]:
-    """Median-frequency balancing: ``w_c = median(f) / f_c`` over present classes, 0 for absent ones."""
+WEIGHTINGS = ("median", "sqrt")
+
+
+def weights_from_frequencies(frequencies: Sequence[float], kind: str = "median") -> list[float]:
+    """Class-balancing loss weights from pixel frequencies ``f``, 0 for absent classes.
+
+    ``median``: median-frequency balancing ``w_c = median(f) / f_c``; ``sqrt``: its square root
+    ``w_c = sqrt(median(f) / f_c)``, which balances less (a rare class is not allowed to dominate).
+    """
+    if kind not in WEIGHTINGS:
+        raise RossConfigError(f"class weighting {kind!r}: expected one of {WEIGHTINGS}")
     f = np.asarray(frequencies, dtype=np.float64)
     present = f > 0
     if not present.any():
         raise RossConfigError(f"class frequencies {f.tolist()} are all zero: no labelled training pixel")
     w = np.zeros_like(f)
     w[present] = np.median(f[present]) / f[present]
-    return w.tolist()
+    return (np.sqrt(w) if kind == "sqrt" else w).tolist()
 
 
 class RadarSegTask(L.LightningModule):
@@ -60,8 +69,9 @@ class RadarSegTask(L.LightningModule):
         optimizer: factory ``params -> Optimizer`` (a Hydra ``_partial_``); None for evaluation only.
         scheduler: factory ``(optimizer, total_steps=...) -> LRScheduler`` stepped per step, or None.
         class_names: the K training class names (saved in checkpoints; eval.py checks them).
-        class_weights: False (plain CE), True (median-frequency weights from the data module's
-            training-split pixel frequencies, computed at fit start), or K explicit weights.
+        class_weights: False (plain CE), True or ``"median"`` (median-frequency weights from the
+            data module's training-split pixel frequencies, computed at fit start), ``"sqrt"``
+            (their square root), or K explicit weights.
         aux_weight: factor of the auxiliary head's loss when the net returns one.
         train_metrics: also accumulate the training confusion matrix and log ``train/mIoU`` ...
             per epoch; it costs an argmax over the logits every step (~5 % of a CPU step).
@@ -71,11 +81,17 @@ class RadarSegTask(L.LightningModule):
 
     def __init__(self, net: nn.Module, optimizer: Callable[..., torch.optim.Optimizer] | None = None,
                  scheduler: Callable[..., Any] | None = None, *, class_names: Sequence[str],
-                 class_weights: bool | Sequence[float] = False, aux_weight: float = 0.4, train_metrics: bool = False, experiment: str | None = None,
+                 class_weights: bool | str | Sequence[float] = False, aux_weight: float = 0.4, train_metrics: bool = False, experiment: str | None = None,
                  test_prefix: str = "test") -> None:
         super().__init__()
         class_names = [str(n) for n in class_names]
-        if not isinstance(class_weights, bool):
+        if class_weights is True:
+            class_weights = "median"
+        if isinstance(class_weights, str):
+            if class_weights not in WEIGHTINGS:
+                raise RossConfigError(f"task.class_weights={class_weights!r}: expected false, true, "
+                                      f"{' or '.join(WEIGHTINGS)}, or {len(class_names)} numbers")
+        elif not isinstance(class_weights, bool):
             class_weights = [float(w) for w in class_weights]
             if len(class_weights) != len(class_names):
                 raise RossConfigError(f"task.class_weights has {len(class_weights)} values for "
@@ -103,12 +119,13 @@ class RadarSegTask(L.LightningModule):
 
     # -- set-up -----------------------------------------------------------------------------
     def setup(self, stage: str) -> None:
-        if stage == "fit" and self.hparams["class_weights"] is True:
+        kind = self.hparams["class_weights"]
+        if stage == "fit" and isinstance(kind, str):
             dm = self.trainer.datamodule
             freqs = getattr(dm, "class_frequencies", None)
             if freqs is None:
-                raise RossConfigError("task.class_weights=true needs a data module with class_frequencies")
-            weights = weights_from_frequencies(freqs() if callable(freqs) else freqs)
+                raise RossConfigError(f"task.class_weights={kind} needs a data module with class_frequencies")
+            weights = weights_from_frequencies(freqs() if callable(freqs) else freqs, kind)
             self.hparams["class_weights"] = weights
             self.loss_weight.copy_(torch.tensor(weights, dtype=torch.float32))
 
