@@ -18,6 +18,7 @@ from ross.datasets.labelgen import ensure_dataset
 from ross.datasets.labelgen import pipeline as P
 from ross.datasets.labelgen.config import compose_labels, resolve_labels_config
 from ross.datasets.labelgen.dataset import generate_labels
+from ross.datasets.labelgen.fidelity import gate_failures, write_report
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.datasets.sources.twin import TwinRecording
 from ross.errors import RossConfigError, RossDataError
@@ -33,6 +34,20 @@ def raw(tmp_path_factory) -> Path:
     return root
 
 
+# Label-fidelity gates on the synthetic recording (cls3, valid pixels): per-class IoU and mIoU.
+# Measured with the default pipeline: ground 0.995, bushes 0.837, obstacles 0.362, mIoU 0.731
+# (its small boxes have faces on pixel boundaries and unseen tops: obstacles stay low here).
+GATES = {"min_iou": {"ground": 0.98, "bushes": 0.75, "obstacles": 0.30}, "min_miou": 0.68}
+# accumulate.window_s=0.5 without motion compensation: 0.994 / 0.822 / 0.261, mIoU 0.692
+WINDOW_GATES = {"min_iou": {"ground": 0.98, "bushes": 0.75, "obstacles": 0.20}, "min_miou": 0.63}
+
+
+@pytest.fixture(scope="module")
+def labelled(raw, tmp_path_factory) -> tuple[Path, dict]:
+    """The default pipeline's output folder for ``raw`` and its summary (built once)."""
+    return generate_labels(_cfg(raw, tmp_path_factory.mktemp("labelled") / "h5"))
+
+
 def _cfg(raw: Path, out: Path, **extra) -> dict:
     node = {"raw_dir": str(raw), "out_dir": str(out), "workers": 1, "progress": False}
     node.update(extra)
@@ -43,8 +58,8 @@ def _listing(out: Path) -> list[str]:
     return sorted(p.name for p in out.iterdir() if p.name != ".labels.lock") if out.exists() else []
 
 
-def test_end_to_end_files_follow_design_and_match_truth(raw, tmp_path):
-    out, summary = generate_labels(_cfg(raw, tmp_path / "h5"))
+def test_end_to_end_files_follow_design_and_match_truth(raw, labelled):
+    out, summary = labelled
     assert summary["built"] == ["seq_a", "seq_b"]
     assert yaml.safe_load((out / "splits.yaml").read_text()) == {"train": ["seq_a"], "val": ["seq_b"]}
     for name, n in (("seq_a", 5), ("seq_b", 4)):
@@ -64,8 +79,29 @@ def test_end_to_end_files_follow_design_and_match_truth(raw, tmp_path):
             np.testing.assert_allclose(f["pose"][:], interpolate_poses(t, T, f["timestamp"][:]), atol=1e-6)
             assert json.loads(f.attrs["config"])["hash"]
     report = json.loads((out / "labels_report.json").read_text())
-    assert report["overall_cls3"]["agreement"] >= 0.97
+    overall = report["overall_cls3"]
+    assert list(overall)[:3] == ["iou", "miou", "agreement"]  # the headline first, agreement beside
+    assert gate_failures(overall, **GATES) == []
     assert (out / "labels_overlay.png").is_file()
+
+
+def test_a_labeller_writing_ground_everywhere_fails_the_gates_that_agreement_passed(labelled, tmp_path):
+    # Keep permanently: it proves the fidelity gate means something. Ground dominates the pixels,
+    # so grass on every valid pixel passes the old agreement gate (>= 0.97) while its bushes and
+    # obstacles IoU are 0. Catches a gate back on agreement, or an mIoU/IoU that counts the
+    # ignored column or averages with ground's weight.
+    out, _ = labelled
+    names = ["seq_a", "seq_b"]
+    for name in names:
+        dst = tmp_path / f"{name}.h5"
+        dst.write_bytes((out / f"{name}.h5").read_bytes())
+        with h5py.File(dst, "r+") as f:
+            f["label"][...] = np.where(f["valid"][...], 3, 0).astype(np.uint8)  # 3 = grass
+    overall = write_report(tmp_path, names, {}, {})["overall_cls3"]
+    assert overall["agreement"] >= 0.97  # measured 0.992: the old gate would pass it
+    assert overall["iou"]["bushes"] == 0.0 and overall["iou"]["obstacles"] == 0.0
+    failures = gate_failures(overall, **GATES)
+    assert len(failures) == 3 and all(any(w in f for f in failures) for w in ("bushes", "obstacles", "mIoU"))
 
 
 def test_fresh_files_are_skipped_and_stale_ones_rebuilt(raw, tmp_path):
@@ -243,7 +279,7 @@ def test_window_mode_and_motion_compensation_run(raw, tmp_path):
     out, summary = generate_labels(cfg)
     assert summary["sequences"]["seq_a"]["scans"] == 5
     report = json.loads((out / "labels_report.json").read_text())
-    assert report["overall_cls3"]["agreement"] >= 0.95
+    assert gate_failures(report["overall_cls3"], **WINDOW_GATES) == []
 
 
 def test_ross_labels_command_and_bad_overrides(raw, tmp_path, capsys):
@@ -252,7 +288,10 @@ def test_ross_labels_command_and_bad_overrides(raw, tmp_path, capsys):
     rc = main(["labels", "source=twin", f"raw_dir={raw}", f"out_dir={tmp_path / 'cli'}", "odometry=truth",
                "lidar_labels=file", "projection=beam_highest", "workers=1", "progress=false"])
     assert rc == 0 and (tmp_path / "cli" / "seq_b.h5").is_file()
-    assert "cls3 agreement" in capsys.readouterr().out
+    line = next(x for x in capsys.readouterr().out.splitlines() if "cls3" in x)
+    # per-class IoU and mIoU first, agreement beside them
+    assert line.index("IoU ground") < line.index("bushes") < line.index("obstacles") < line.index("mIoU") \
+        < line.index("agreement"), line
     assert main(["labels", f"raw_dir={tmp_path / 'nowhere'}", f"out_dir={tmp_path / 'x'}"]) == 2
     assert "raw data folder not found" in capsys.readouterr().err
     with pytest.raises(RossConfigError, match="nonsense"):

@@ -15,6 +15,15 @@ import pytest
 from ross.datasets.h5format import validate_sequence_file
 from ross.datasets.labelgen.config import resolve_labels_config
 from ross.datasets.labelgen.dataset import ensure_dataset_resolved
+from ross.datasets.labelgen.fidelity import gate_failures
+
+# Fidelity gates (cls3, valid pixels, void excluded): per-class IoU and mIoU, each a margin below
+# what the pipeline measured (in the comment beside it). Agreement stays in the report, beside.
+QUICK = {"min_iou": {"ground": 0.93, "bushes": 0.75, "obstacles": 0.63}, "min_miou": 0.78}  # .958 .805 .695 .819
+QUICK_KISS = {"min_iou": {"ground": 0.92, "bushes": 0.72, "obstacles": 0.58}, "min_miou": 0.75}  # .950 .783 .656 .796
+# `default`, from benchmarks/README.md: truth .972 .786 .749 mIoU .835; KISS-ICP .953 .696 .670 mIoU .773
+DEFAULT = {"min_iou": {"ground": 0.95, "bushes": 0.74, "obstacles": 0.70}, "min_miou": 0.80}
+DEFAULT_KISS = {"min_iou": {"ground": 0.93, "bushes": 0.64, "obstacles": 0.62}, "min_miou": 0.74}
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +51,8 @@ def test_quick_preset_end_to_end(twin_root):
         assert info.has_truth and info.size_px == 64 and info.num_scans == 8
         with h5py.File(out / f"{name}.h5") as f:
             assert f["truth"].shape == f["label"].shape
-    # quick: 64 px at 0.5 m, 16 scans; measured 0.9587 (the 97 % target is met on `default`, below)
-    assert report["overall_cls3"]["agreement"] >= 0.95
+    # quick: 64 px at 0.5 m, 16 scans (agreement 0.962)
+    assert gate_failures(report["overall_cls3"], **QUICK) == []
     assert report["overall_cls3"]["coverage"] > 0.5
     # a second call finds the raw folder complete and every file fresh: nothing is built
     _, again, _ = _run(twin_root, "quick", "h5")
@@ -53,15 +62,16 @@ def test_quick_preset_end_to_end(twin_root):
 @pytest.mark.slow
 def test_quick_preset_with_kiss_icp(twin_root):
     _, _, report = _run(twin_root, "quick", "h5_kiss", odometry="kiss_icp")
-    assert report["overall_cls3"]["agreement"] >= 0.93
+    assert gate_failures(report["overall_cls3"], **QUICK_KISS) == []  # agreement 0.955
     for name, seq in report["sequences"].items():
         assert seq["odometry"]["ate_m"] < 0.5, (name, seq["odometry"])
 
 
 @pytest.mark.slow
 def test_default_preset_fidelity_targets(twin_root):
-    # issue 4: >= 97 % with true poses and labels, >= 93 % with KISS-ICP (cls3, valid pixels, void excluded)
     _, _, truth = _run(twin_root, "default", "h5")
-    assert truth["overall_cls3"]["agreement"] >= 0.97
+    assert gate_failures(truth["overall_cls3"], **DEFAULT) == []
     _, _, kiss = _run(twin_root, "default", "h5_kiss", odometry="kiss_icp")
-    assert kiss["overall_cls3"]["agreement"] >= 0.93
+    assert gate_failures(kiss["overall_cls3"], **DEFAULT_KISS) == []
+    # issue 4's targets, kept beside: agreement >= 97 % with true poses, >= 93 % with KISS-ICP
+    assert truth["overall_cls3"]["agreement"] >= 0.97 and kiss["overall_cls3"]["agreement"] >= 0.93

@@ -24,6 +24,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     cfg = compose_labels(argv)
     from ross.datasets.labelgen.dataset import ensure_dataset_resolved
+    from ross.datasets.labelgen.fidelity import summary_line
 
     out_dir, summary = ensure_dataset_resolved(cfg)
     report = Path(out_dir) / "labels_report.json"
@@ -32,8 +33,7 @@ def main(argv: list[str] | None = None) -> int:
         with open(report) as f:
             overall = json.load(f).get("overall_cls3")
         if overall:
-            print(f"ross labels: cls3 agreement {overall['agreement']:.4f} on valid pixels, "
-                  f"coverage {overall['coverage']:.3f}, mIoU {overall['miou']:.4f} ({report})")
+            print(f"ross labels: cls3 on valid pixels: {summary_line(overall)} ({report})")
     return 0
 
 

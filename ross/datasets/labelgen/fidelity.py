@@ -2,11 +2,14 @@
 
 Measured on *valid* pixels whose true label is not void (in the cls3 merge: ground, bushes,
 obstacles; a RELLIS class outside the merge — void, water, sky — is excluded when it is the
-truth and counts as a disagreement when it is the generated label):
+truth and counts as a disagreement when it is the generated label). DESIGN §6 definitions:
 
-* ``agreement``: fraction of those pixels where the generated class equals the true class.
-* per class: IoU and recall (``acc``) from the confusion matrix, and ``coverage`` = valid pixels
-  / pixels with a non-void true label (how much of the truth the lidar labels reach).
+* headline, first in every block: per-class ``iou`` and ``miou`` (their nan-mean). Ground covers
+  most pixels, so a labeller that writes ground everywhere keeps a high agreement but scores
+  IoU 0 on bushes and obstacles; the gates (:func:`gate_failures`) are on these.
+* beside them: ``agreement`` (= aAcc, the fraction of those pixels where the generated class
+  equals the true class), per-class recall (``acc``), and ``coverage`` = valid pixels / pixels
+  with a non-void true label (how much of the truth the lidar labels reach).
 """
 
 from __future__ import annotations
@@ -55,15 +58,39 @@ def scores(M: np.ndarray, names: Sequence[str], covered: int, truth_pixels: int)
         iou = diag / (rows + cols - diag)
         acc = diag / rows
     total = M.sum()
-    return {
-        "agreement": float(diag.sum() / total) if total else float("nan"),
-        "pixels": int(total),
-        "coverage": covered / truth_pixels if truth_pixels else float("nan"),
+    return {  # headline first: per-class IoU and mIoU; agreement only beside them
         "iou": {n: _f(v) for n, v in zip(names, iou)},
-        "acc": {n: _f(v) for n, v in zip(names, acc)},
         "miou": _f(np.nanmean(iou)) if np.any(np.isfinite(iou)) else None,
+        "agreement": float(diag.sum() / total) if total else float("nan"),
+        "acc": {n: _f(v) for n, v in zip(names, acc)},
+        "coverage": covered / truth_pixels if truth_pixels else float("nan"),
+        "pixels": int(total),
         "confusion_matrix": M.tolist(),
     }
+
+
+def summary_line(block: Mapping[str, Any]) -> str:
+    """One line of a scores block: per-class IoU and mIoU first, agreement and coverage beside."""
+    ious = " / ".join(f"{n} {_fmt(v)}" for n, v in block["iou"].items())
+    return (f"IoU {ious}, mIoU {_fmt(block['miou'])} "
+            f"(agreement {_fmt(block['agreement'])}, coverage {_fmt(block['coverage'])})")
+
+
+def gate_failures(block: Mapping[str, Any], min_iou: Mapping[str, float], min_miou: float) -> list[str]:
+    """The gates a scores block misses (empty: it passes): each class's IoU and the mIoU.
+
+    A class without an IoU (absent from truth and labels) fails its gate: a gate that cannot
+    be measured is not met.
+    """
+    failures = [f"{n} IoU {_fmt(block['iou'].get(n))} < {lo}" for n, lo in min_iou.items()
+                if block["iou"].get(n) is None or block["iou"][n] < lo]
+    if block["miou"] is None or block["miou"] < min_miou:
+        failures.append(f"mIoU {_fmt(block['miou'])} < {min_miou}")
+    return failures
+
+
+def _fmt(v: float | None) -> str:
+    return "n/a" if v is None or not np.isfinite(v) else f"{v:.3f}"
 
 
 def _f(v: float) -> float | None:
