@@ -7,12 +7,12 @@ Writes ``results.json`` and ``confusion.png`` in the run folder; logic in :mod:`
 import hydra
 from omegaconf import DictConfig
 
-import ross.config  # noqa: F401  (registers the ${len:} and ${ross_root:} resolvers)
+from ross.config import HYDRA_VERSION_BASE  # importing it registers the ${len:} and ${ross_root:} resolvers
 from ross.evaluate import evaluate
 from ross.utils.instantiate import exit_on_ross_error
 
 
-@hydra.main(version_base="1.3", config_path="conf", config_name="eval")
+@hydra.main(**HYDRA_VERSION_BASE, config_path="conf", config_name="eval")
 @exit_on_ross_error("eval.py")
 def main(cfg: DictConfig) -> None:
     evaluate(cfg)

@@ -2,20 +2,35 @@
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
+from typing import Any
 
+import hydra
 from omegaconf import DictConfig, OmegaConf
 
 #: The project's Hydra config folder (``conf/`` at the repository root; editable install).
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
 
 
+_hydra_version = tuple(int(p) for p in hydra.__version__.split(".")[:2])
+#: ``version_base`` for ``hydra.main`` / ``initialize_config_dir``: Hydra 1.4 deprecates the
+#: argument (its defaults are 1.3's), Hydra 1.3 warns when it is missing.
+HYDRA_VERSION_BASE: dict[str, str] = {} if _hydra_version >= (1, 4) else {"version_base": "1.3"}
+
+
+def _register(name: str, resolver: Any) -> None:
+    # omegaconf 2.4 names the resolver API register_resolver; in 2.3 that name is the legacy one
+    modern = "use_cache" in inspect.signature(OmegaConf.register_resolver).parameters
+    (OmegaConf.register_resolver if modern else OmegaConf.register_new_resolver)(name, resolver)
+
+
 def register_resolvers() -> None:
     """Register ``${len:list}`` and ``${ross_root:}`` (the repository root); idempotent."""
     if not OmegaConf.has_resolver("len"):
-        OmegaConf.register_new_resolver("len", lambda x: len(x))
+        _register("len", lambda x: len(x))
     if not OmegaConf.has_resolver("ross_root"):
-        OmegaConf.register_new_resolver("ross_root", lambda: str(CONF_DIR.parent))
+        _register("ross_root", lambda: str(CONF_DIR.parent))
 
 
 def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
@@ -27,7 +42,7 @@ def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
     register_resolvers()
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), **HYDRA_VERSION_BASE):
         return hydra_compose(config_name=config_name, overrides=list(overrides or []))
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from hydra.utils import instantiate
 
-from ross.config import CONF_DIR, compose
+from ross.config import CONF_DIR, HYDRA_VERSION_BASE, compose
 
 EXPECTED = {
     "ch1cls3": (1, ["ground", "bushes", "obstacles"]),
@@ -120,7 +120,7 @@ def test_optuna_sweep_config() -> None:
     from ross.config import register_resolvers
 
     register_resolvers()
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(CONF_DIR), **HYDRA_VERSION_BASE):
         cfg = hydra_compose("train", ["hparams_search=optuna", "data.root=/d"], return_hydra_config=True)
     assert cfg.optimized_metric == "val/mIoU"
     assert cfg.hydra.sweeper.direction == "maximize" and "optimizer.lr" in cfg.hydra.sweeper.params

@@ -15,7 +15,7 @@ import yaml
 from h5_fixtures import write_dataset, write_sequence
 from omegaconf import OmegaConf
 
-from ross.config import CONF_DIR
+from ross.config import CONF_DIR, HYDRA_VERSION_BASE
 from ross.datasets.datamodule import RadarSegDataModule
 from ross.errors import RossConfigError, RossDataError
 from ross.taxonomy import BUSHES, GROUND, OBSTACLES
@@ -93,7 +93,7 @@ def _compose(tmp_path: Path, overrides: list[str]):
         "seed": 7,
     }))
     GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(primary), version_base="1.3"):
+    with initialize_config_dir(config_dir=str(primary), **HYDRA_VERSION_BASE):
         return compose(config_name="primary", overrides=overrides)
 
 
@@ -109,7 +109,8 @@ def test_hydra_overrides_of_the_data_group(tmp_path: Path, root: Path) -> None:
     dm.prepare_data()
     dm.setup("fit")
     batch = next(iter(dm.train_dataloader()))
-    assert batch["image"].shape == (4, 3, 64, 64) and batch["mask"].shape == (4, 64, 64)
+    b = cfg.data.batch_size
+    assert batch["image"].shape == (b, 3, 64, 64) and batch["mask"].shape == (b, 64, 64)
 
     plain = instantiate(_compose(tmp_path, [f"data.root={root}"]).data)  # nulls -> splits.yaml
     assert plain.splits() == {"train": ["a", "b"], "val": ["c"]}
