@@ -15,7 +15,8 @@ from torch import nn
 
 from ross.config import CONF_DIR, compose
 from ross.errors import RossConfigError
-from ross.models import SegmentationNet, adapt_first_conv, deeplabv3, fcn, load_net_checkpoint, lraspp
+from ross.models import (SegmentationNet, adapt_first_conv, deeplabv3, deeplabv3_compact, fcn, load_net_checkpoint,
+                         lraspp)
 
 MODEL_CONFIGS = sorted(p.stem for p in (CONF_DIR / "model").glob("*.yaml"))
 
@@ -85,6 +86,25 @@ def test_builder_errors() -> None:
         lraspp(in_channels=1, num_classes=0)
     with pytest.raises(TypeError):
         deeplabv3("resnet50", 1, 3)  # keyword-only
+    with pytest.raises(RossConfigError, match="output_stride=16"):
+        deeplabv3_compact(in_channels=1, num_classes=3, output_stride=16)
+    with pytest.raises(RossConfigError, match="three rates"):
+        deeplabv3_compact(in_channels=1, num_classes=3, atrous_rates=(2, 4))
+    with pytest.raises(RossConfigError, match="width=2"):
+        deeplabv3_compact(in_channels=1, num_classes=3, width=2)
+    with pytest.raises(TypeError):
+        deeplabv3_compact(1, 3)  # keyword-only
+
+
+@pytest.mark.parametrize("output_stride", [2, 4, 8])
+def test_compact_deeplab_runs_its_head_at_the_output_stride(output_stride: int) -> None:
+    """The ASPP sees a 64 px image at 64 / output_stride cells (torchvision's backbones: 8 or 4)."""
+    net = deeplabv3_compact(in_channels=3, num_classes=2, width=8, output_stride=output_stride).eval()
+    with torch.no_grad():
+        features = net.backbone(torch.randn(1, 3, 64, 64))
+        logits = net(torch.randn(1, 3, 64, 64))
+    assert features.shape[-2:] == (64 // output_stride, 64 // output_stride)
+    assert logits.shape == (1, 2, 64, 64)
 
 
 def test_adapt_first_conv() -> None:

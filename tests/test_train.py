@@ -12,12 +12,13 @@ import torch
 
 from ross.errors import RossConfigError
 from ross.train import train
-from train_fixtures import compose_run, make_data, run_script, tiny_overrides
+from train_fixtures import TINY_MODEL, compose_run, make_data, run_script, tiny_overrides
 
 # (experiment, extra overrides exercising the other options on the way)
 SIX = [
     ("ch1cls3", []),
-    ("ch3cls3", ["task.class_weights=true", "model.aux_loss=true", "task.train_metrics=true"]),
+    ("ch3cls3", ["task.class_weights=true", "model=deeplabv3", "model.backbone=mobilenet_v3_large",
+                 "model.aux_loss=true", "task.train_metrics=true"]),
     ("ch1cls2_1", ["model=lraspp"]),
     ("ch3cls2_1", ["logger=many_loggers"]),
     ("ch1cls2_2", ["optimizer=adamw", "scheduler=cosine"]),
@@ -31,7 +32,10 @@ def data_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _run(data_root: Path, out: Path, overrides: list[str], steps: int = 2, log_dir: Path | None = None):
-    cfg = compose_run("train", out, tiny_overrides(data_root, steps) + overrides, log_dir=log_dir)
+    """A tiny run; an override choosing ``model=...`` replaces the tiny default model."""
+    model = [o for o in overrides if o.startswith("model")] or TINY_MODEL
+    rest = [o for o in overrides if not o.startswith("model")]
+    cfg = compose_run("train", out, tiny_overrides(data_root, steps, model) + rest, log_dir=log_dir)
     return cfg, *train(cfg)
 
 
@@ -146,7 +150,7 @@ def test_the_task_learns_a_learnable_problem(tmp_path: Path) -> None:
         write_sequence(root / f"{name}.h5", name, n=n, size_px=size, radar=radar, labels=labels,
                        valid=np.ones_like(labels, bool))
     (root / "splits.yaml").write_text("train: [seq00]\nval: [seq01]\n")
-    overrides = tiny_overrides(root) + ["debug=overfit", "optimizer=adamw", "optimizer.lr=0.003",
+    overrides = tiny_overrides(root) + ["debug=overfit", "optimizer=adamw", "optimizer.lr=0.01",
                                         "scheduler=none", "trainer.max_epochs=20", "validate=false",
                                         "+trainer.limit_val_batches=0"]
     cfg = compose_run("train", tmp_path / "run", overrides)
@@ -154,3 +158,16 @@ def test_the_task_learns_a_learnable_problem(tmp_path: Path) -> None:
     cfg.trainer.val_check_interval = 1.0
     metrics, _ = train(cfg)
     assert metrics["train/loss"] < 0.4, metrics
+
+
+def test_class_weights_from_frequencies() -> None:
+    """median: w = median(f) / f; sqrt: its square root; an absent class gets 0, never inf."""
+    from ross.tasks.radar_segmentation import weights_from_frequencies
+
+    f = [0.6, 0.3, 0.1, 0.0]
+    np.testing.assert_allclose(weights_from_frequencies(f, "median"), [0.5, 1.0, 3.0, 0.0])
+    np.testing.assert_allclose(weights_from_frequencies(f, "sqrt"), [0.5 ** 0.5, 1.0, 3.0 ** 0.5, 0.0])
+    with pytest.raises(RossConfigError, match="'inverse'"):
+        weights_from_frequencies(f, "inverse")
+    with pytest.raises(RossConfigError, match="all zero"):
+        weights_from_frequencies([0.0, 0.0], "sqrt")

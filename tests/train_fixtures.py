@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 from omegaconf import DictConfig, open_dict
@@ -24,11 +25,14 @@ def make_data(root: Path, n: int = 6) -> Path:
     return write_dataset(root, ("seq00", "seq01", "seq02"), n=n, size_px=64)
 
 
-def tiny_overrides(data_root: Path, steps: int = 2) -> list[str]:
-    """Overrides that make a training run take seconds on two CPU cores."""
+TINY_MODEL = ("model=deeplabv3_compact", "model.width=8")
+
+
+def tiny_overrides(data_root: Path, steps: int = 2, model: Sequence[str] = TINY_MODEL) -> list[str]:
+    """Overrides that make a training run take seconds on two CPU cores (``model``: its overrides)."""
     return [
         "data=h5", f"data.root={data_root}", "data.batch_size=2", "data.num_workers=0",
-        "model=deeplabv3_compact", "model.width=8", "trainer=cpu", f"trainer.max_steps={steps}",
+        *model, "trainer=cpu", f"trainer.max_steps={steps}",
         f"trainer.val_check_interval={steps}", "trainer.log_every_n_steps=1",
         "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false",
     ]

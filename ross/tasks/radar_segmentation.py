@@ -81,8 +81,8 @@ class RadarSegTask(L.LightningModule):
 
     def __init__(self, net: nn.Module, optimizer: Callable[..., torch.optim.Optimizer] | None = None,
                  scheduler: Callable[..., Any] | None = None, *, class_names: Sequence[str],
-                 class_weights: bool | str | Sequence[float] = False, aux_weight: float = 0.4, train_metrics: bool = False, experiment: str | None = None,
-                 test_prefix: str = "test") -> None:
+                 class_weights: bool | str | Sequence[float] = False, aux_weight: float = 0.4,
+                 train_metrics: bool = False, experiment: str | None = None, test_prefix: str = "test") -> None:
         super().__init__()
         class_names = [str(n) for n in class_names]
         if class_weights is True:
