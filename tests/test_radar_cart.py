@@ -111,3 +111,25 @@ def test_bad_inputs(tmp_path: Path, capsys: pytest.CaptureFixture[str], kind: st
     expect = {"missing": "not found", "text": "not a PNG", "rgb": "unknown polar layout", "empty_dir": "no .png"}
     assert expect[kind] in err
     assert not out.exists() or not any(out.iterdir())  # nothing written for a bad batch
+
+
+def test_compare_draws_scans_side_by_side(realdata: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """One panel per scan; a wider grid shows more of the scan (same metres per pixel in each)."""
+    oxford = sorted((realdata / "oxford_radar_robotcar" / "radar").glob("*.png"))[0]
+    boreas = realdata / "srd_boreas_doppler" / "test_frame.png"
+    out = tmp_path / "cmp" / "compare.png"
+    args = ["radar", "compare", str(oxford), str(boreas), "--out", str(out), "--resolution-m", "0.5"]
+    assert ross_main([*args, "--size-px", "200"]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    two = cv2.imread(str(out))
+    one = tmp_path / "one.png"
+    assert ross_main(["radar", "compare", str(oxford), "--out", str(one), "--resolution-m", "0.5",
+                      "--size-px", "200"]) == 0
+    single = cv2.imread(str(one))
+    assert two.shape[0] == single.shape[0] and 1.8 < two.shape[1] / single.shape[1] < 2.2
+    left, right = np.split(two[:, : 2 * (two.shape[1] // 2)], 2, axis=1)
+    assert np.abs(left.astype(int) - right.astype(int)).mean() > 5  # two different scans drawn
+    capsys.readouterr()
+    assert ross_main([*args, "--size-px", "0"]) != 0
+    assert "must be positive" in capsys.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "cmp").iterdir()) == ["compare.png"]

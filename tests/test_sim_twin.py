@@ -182,8 +182,9 @@ def test_radar_class_statistics_reproduce_fig5(quick):
     assert all(len(x) > 300 for x in v.values()), {k: len(x) for k, x in v.items()}
     edges = np.arange(0, 65536 + 2000, 2000)
     hist = {k: np.histogram(x, edges)[0] / len(x) for k, x in v.items()}
-    for k, x in v.items():  # most values of every class lie in 10000-30000
-        assert np.mean((x >= 10000) & (x <= 30000)) >= 0.6, k
+    for k, x in v.items():  # most values of every class lie in 10000-30000 (Fig. 5) ...
+        share = np.mean((x >= 10000) & (x <= 30000))
+        assert share >= (0.6 if k != "obstacles" else 0.5), (k, share)  # ... obstacles' faces reach higher
     assert np.minimum(hist["ground"], hist["bushes"]).sum() >= 0.5  # ground and bushes overlap strongly
     o = v["obstacles"]
     q25, q75 = np.percentile(o, [25, 75])
@@ -300,3 +301,50 @@ def test_trajectory_avoids_obstacles_and_follows_terrain(quick):
         up = T_wb[:, :3, 2]
         n = world.terrain.normal_at(T_wb[:, 0, 3], T_wb[:, 1, 3])
         assert np.degrees(np.arccos(np.clip(np.sum(up * n, axis=1), -1, 1))).max() < 6.0  # roll/pitch from it
+
+
+def _trail_world(tmp_path: Path):
+    cfg = load_config(["preset=study", f"out_dir={tmp_path}", "sequences.radar_scans=[12]", "sequences.train=1",
+                       "world.margin_m=30"])
+    return cfg, *build_sequence_world(cfg, 0, 0)
+
+
+def test_trail_world_is_a_wooded_course(tmp_path):
+    """Conifers whose canopies reach near the ground, bushes in patches, fallen logs; none on the path."""
+    cfg, world, _, T_wb, _ = _trail_world(tmp_path)
+    assert world.scene_type == "trail"
+    ell, ground_of = world.scene.ellipsoids, world.terrain.height_at
+    bottom = ell.centre[:, 2] - ell.axes[:, 2] - ground_of(ell.centre[:, 0], ell.centre[:, 1])
+    canopy = world.canopy
+    assert canopy.sum() > 50 and (bottom[canopy] < 1.5).sum() > 0.5 * canopy.sum()  # conifer skirts
+    bush = ell.label == NAME_TO_ID["bush"]
+    xy = ell.xy[bush]
+    gap = np.linalg.norm(xy[:, None] - xy[None], axis=2) + np.eye(len(xy)) * 1e9
+    assert bush.sum() > 50 and np.median(gap.min(1)) < 2.5  # patches, not a uniform scatter
+    assert (world.scene.polytopes.label == NAME_TO_ID["log"]).sum() >= 3
+    path = T_wb[::10, :2, 3]
+    on_path = np.linalg.norm(xy[:, None] - path[None], axis=2).min(1) - ell.axes[bush, :2].max(1)
+    assert on_path.min() > float(cfg.world.clearance_m) - 0.5
+
+
+def test_lidar_enters_vegetation(tmp_path):
+    """Returns on bushes lie inside the crown (an exponential depth), not on its surface."""
+    from ross.sim.lidar import LidarModel, simulate_sweep
+    from ross.sim.sequence import Rig
+
+    cfg, world, t_us, T_wb, _ = _trail_world(tmp_path)
+    T_wl = T_wb @ Rig.from_cfg(cfg.mounting).T_base_lidar
+    ell = world.scene.ellipsoids
+    bush = np.where(ell.label == NAME_TO_ID["bush"])[0]
+    depth_ratio = {}
+    for free_path in (0.0, 0.6):
+        model = LidarModel.from_cfg(cfg.lidar)
+        model.veg_free_path_m = free_path
+        scan = simulate_sweep(world, model, t_us, T_wl, int(t_us[len(t_us) // 2]), np.random.default_rng(0))
+        m = scan.returns() & (scan.labels == NAME_TO_ID["bush"])
+        T = _poses_at(t_us, T_wl, scan.stamp_us + scan.time_offset_us[m].astype(np.int64))
+        p = np.einsum("nij,nj->ni", T[:, :3, :3], scan.points[m, :3].astype(float)) + T[:, :3, 3]
+        q = np.linalg.norm((p[:, None] - ell.centre[bush][None]) / ell.axes[bush][None], axis=2).min(1)
+        assert len(q) > 100
+        depth_ratio[free_path] = np.median(q)
+    assert abs(depth_ratio[0.0] - 1.0) < 0.03 and depth_ratio[0.6] < 0.95

@@ -226,7 +226,7 @@ def build_world(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray, reflect
     b = _Builder()
 
     def count(name: str) -> int:
-        return int(rng.poisson(dens.get(name, 0.0) * area_ha)) if name in dens else 0
+        return int(rng.poisson(dens[name] * area_ha)) if name in dens else 0
 
     def s(lo: float = 0.6, hi: float = 1.6) -> float:
         return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
@@ -241,6 +241,7 @@ def build_world(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray, reflect
         a, c = rng.uniform(0.5, 1.6), rng.uniform(0.4, 1.0)
         b.ellipsoid(x, y, float(hgt(x, y)) + 0.6 * c, a, a * rng.uniform(0.7, 1.3), c, ID["bush"], s())
     _add_conifers(b, rng, hgt, _sample_sites(rng, terrain, dist, count("conifer"), clear + 1.5, near), s)
+
     def path_distance(px: float, py: float) -> float:
         ix = int(np.clip(np.rint((px - terrain.x0) / terrain.res), 0, dist.shape[1] - 1))
         iy = int(np.clip(np.rint((py - terrain.y0) / terrain.res), 0, dist.shape[0] - 1))
