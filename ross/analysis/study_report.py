@@ -604,7 +604,7 @@ def data_summary(h5_dir: str | Path, chunk: int = 64) -> dict[str, Any] | None:
     report = _read_json(h5_dir / "labels_report.json")
     overall = (report or {}).get("overall_cls3")
     if overall:
-        out["label_fidelity"] = {k: overall.get(k) for k in ("agreement", "miou", "coverage")}
+        out["label_fidelity"] = {k: overall.get(k) for k in ("iou", "miou", "agreement", "coverage")}
     return out
 
 
@@ -738,9 +738,10 @@ def _data_section(ctx: ReadmeContext) -> list[str]:
     lines += ["", "Class shares are of the labelled pixels (valid, not void) in Cls3."]
     fid = d.get("label_fidelity")
     if fid:
-        lines.append(f"Generated labels against the twin's truth (labels_report.json): agreement "
-                     f"{_pct(fid.get('agreement'))} %, mIoU {_pct(fid.get('miou'))} %, coverage "
-                     f"{_pct(fid.get('coverage'))} %.")
+        ious = " / ".join(f"{c} {_pct(v)}" for c, v in (fid.get("iou") or {}).items())
+        lines.append(f"Generated labels against the twin's truth (labels_report.json, valid pixels): IoU(%) "
+                     f"{ious or '–'}, mIoU {_pct(fid.get('miou'))} % (pixel agreement "
+                     f"{_pct(fid.get('agreement'))} %, which ground dominates), coverage {_pct(fid.get('coverage'))} %.")
     return lines + [""]
 
 
