@@ -15,6 +15,15 @@ from ross.errors import RossError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+try:  # Hydra >= 1.4 asks the call site which ``_target_``s a config may execute
+    from hydra.utils import UNSAFE_DISABLE_EXECUTION_CHECKS
+
+    # The configs are the user's own files (conf/, or a model plugin's): trusted like code, so any
+    # target runs, as under Hydra 1.3 (a whitelist would refuse `_target_: mypkg.models.my_net`).
+    _TRUST_CONFIG_TARGETS: dict[str, Any] = {"_execution_whitelist_": UNSAFE_DISABLE_EXECUTION_CHECKS}
+except ImportError:  # Hydra 1.3
+    _TRUST_CONFIG_TARGETS = {}
+
 
 def instantiate(node: Any, **kwargs: Any) -> Any:
     """``hydra.utils.instantiate``, re-raising a :class:`RossError` of the target as itself.
@@ -23,7 +32,7 @@ def instantiate(node: Any, **kwargs: Any) -> Any:
     (bad path, bad value) should reach the entry point as the one-line ross error it is.
     """
     try:
-        return hydra.utils.instantiate(node, **kwargs)
+        return hydra.utils.instantiate(node, **_TRUST_CONFIG_TARGETS, **kwargs)
     except InstantiationException as e:
         cause: BaseException | None = e
         while cause is not None and not isinstance(cause, RossError):

@@ -59,7 +59,7 @@ def make_labeller(cfg: Mapping[str, Any]) -> Callable[[LidarScan, str], np.ndarr
         if not model_cfg or "_target_" not in model_cfg:
             raise RossConfigError("lidar_labels=model needs lidar_labels.model with a _target_ "
                                   "(a builder returning points (N, 4) -> RELLIS ids (N,))")
-        from hydra.utils import instantiate
+        from ross.utils.instantiate import instantiate
 
         return ModelLabels(instantiate(dict(model_cfg)))
     raise RossConfigError(f"lidar_labels.kind={kind!r}; expected file or model")
