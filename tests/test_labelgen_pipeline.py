@@ -100,6 +100,9 @@ def test_a_labeller_writing_ground_everywhere_fails_the_gates_that_agreement_pas
     overall = write_report(tmp_path, names, {}, {})["overall_cls3"]
     assert overall["agreement"] >= 0.97  # measured 0.992: the old gate would pass it
     assert overall["iou"]["bushes"] == 0.0 and overall["iou"]["obstacles"] == 0.0
+    assert overall["shares"]["generated"] == {"ground": 1.0, "bushes": 0.0, "obstacles": 0.0}
+    truth = overall["shares"]["truth"]
+    assert sum(truth.values()) == pytest.approx(1.0) and truth["ground"] == pytest.approx(overall["agreement"])
     failures = gate_failures(overall, **GATES)
     assert len(failures) == 3 and all(any(w in f for f in failures) for w in ("bushes", "obstacles", "mIoU"))
 

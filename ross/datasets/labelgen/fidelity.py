@@ -63,6 +63,9 @@ def scores(M: np.ndarray, names: Sequence[str], covered: int, truth_pixels: int)
         "miou": _f(np.nanmean(iou)) if np.any(np.isfinite(iou)) else None,
         "agreement": float(diag.sum() / total) if total else float("nan"),
         "acc": {n: _f(v) for n, v in zip(names, acc)},
+        # class shares of the scored pixels (valid, truth known): generated labels and truth
+        "shares": {"generated": {n: _f(v / total) if total else None for n, v in zip(names, cols)},
+                   "truth": {n: _f(v / total) if total else None for n, v in zip(names, rows)}},
         "coverage": covered / truth_pixels if truth_pixels else float("nan"),
         "pixels": int(total),
         "confusion_matrix": M.tolist(),
