@@ -9,6 +9,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ross.analysis import study as st
@@ -65,8 +66,8 @@ def full_study(out: Path, ch3_obstacles: list[float], ch1_obstacles: list[float]
         write_doc(out / "baselines" / f"threshold_{cls}", f"threshold_{cls}", dict(zip(names, [0.5, 0.1, 0.1])))
     (out / "intensity").mkdir(parents=True)
     (out / "intensity" / "intensity.json").write_text(json.dumps(
-        {"pairs": [{"a": "ground", "b": "bushes", "overlap": 0.91, "bhattacharyya": 0.01},
-                   {"a": "ground", "b": "obstacles", "overlap": 0.62, "bhattacharyya": 0.1}]}))
+        {"pairs": {"ground vs bushes": {"overlap": 0.91, "bhattacharyya": 0.01},
+                   "ground vs obstacles": {"overlap": 0.62, "bhattacharyya": 0.1}}}))
 
 
 # ----------------------------------------------------------------------------- the plan
@@ -221,12 +222,14 @@ def test_empty_study_is_inconclusive_everywhere(tmp_path: Path) -> None:
     assert "(does not hold by order)" in found[2].paper
 
 
-def test_intensity_pairs_formats() -> None:
-    want = {("ground", "bushes"): {"overlap": 0.9, "bhattacharyya": 0.02}}
-    keyed = {"ground|bushes": {"overlap_coefficient": 0.9, "bhattacharyya_distance": 0.02}}
-    listed = [{"pair": ["ground", "bushes"], "overlap": 0.9, "bhattacharyya": 0.02}]
-    assert sr.intensity_pairs({"pairs": keyed}) == want and sr.intensity_pairs({"pairs": listed}) == want
-    assert sr.intensity_pairs({"pairs": {"ground vs bushes": want[("ground", "bushes")]}}) == want   # ross analyze
+def test_intensity_pairs_read_what_ross_analyze_writes() -> None:
+    from ross.analysis.intensity import PAIRS, PANELS, intensity_report
+
+    hists = {name: np.bincount([1000 * (i + 1)] * 5, minlength=65536) for i, name in enumerate(PANELS)}
+    doc = json.loads(json.dumps(intensity_report(hists)))
+    pairs = sr.intensity_pairs(doc)
+    assert set(pairs) == set(PAIRS) and all(set(v) == {"overlap", "bhattacharyya"} for v in pairs.values())
+    assert pairs["ground", "bushes"]["overlap"] == 0.0  # disjoint planted histograms
     assert sr.intensity_pairs(None) == {}
 
 

@@ -350,37 +350,12 @@ def finding_class_ranking(study: Study) -> Finding:
 
 
 def intensity_pairs(doc: Mapping[str, Any] | None) -> dict[tuple[str, str], dict[str, float]]:
-    """``{(a, b): {"overlap": .., "bhattacharyya": ..}}`` from intensity.json's pair entries.
-
-    Accepts pairs as a list of mappings (``a``/``b`` or ``pair: [a, b]`` or ``"a|b"``) or as a
-    mapping keyed ``"a|b"``, ``"a vs b"`` or ``"a__b"``; metric keys starting with ``overlap`` and
-    ``bhattacharyya``.
-    """
-    if not doc:
-        return {}
-    raw = doc.get("pairs", {})
-    items: list[tuple[Any, Mapping[str, Any]]]
-    if isinstance(raw, Mapping):
-        items = list(raw.items())
-    else:
-        items = [(e.get("pair") or (e.get("a"), e.get("b")), e) for e in raw if isinstance(e, Mapping)]
+    """``{(a, b): {"overlap": .., "bhattacharyya": ..}}`` from intensity.json's ``pairs``
+    (``{"a vs b": {...}}``, as :func:`ross.analysis.intensity.intensity_summary` writes them)."""
     out = {}
-    for key, entry in items:
-        if isinstance(key, str):
-            for sep in ("|", " vs ", "__", ","):
-                if sep in key:
-                    key = key.split(sep, 1)
-                    break
-        if not isinstance(key, (list, tuple)) or len(key) != 2 or not isinstance(entry, Mapping):
-            continue
-        values = {}
-        for k, v in entry.items():
-            if isinstance(v, (int, float)) and str(k).startswith("overlap"):
-                values["overlap"] = float(v)
-            elif isinstance(v, (int, float)) and str(k).startswith("bhattacharyya"):
-                values["bhattacharyya"] = float(v)
-        a, b = (str(x).strip() for x in key)
-        out[(a, b)] = values
+    for key, entry in ((doc or {}).get("pairs") or {}).items():
+        a, b = key.split(" vs ", 1)
+        out[(a, b)] = {k: float(entry[k]) for k in ("overlap", "bhattacharyya") if k in entry}
     return out
 
 
