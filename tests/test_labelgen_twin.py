@@ -21,9 +21,10 @@ from ross.datasets.labelgen.fidelity import gate_failures
 # what the pipeline measured (in the comment beside it). Agreement stays in the report, beside.
 QUICK = {"min_iou": {"ground": 0.93, "bushes": 0.75, "obstacles": 0.63}, "min_miou": 0.78}  # .958 .805 .695 .819
 QUICK_KISS = {"min_iou": {"ground": 0.92, "bushes": 0.72, "obstacles": 0.58}, "min_miou": 0.75}  # .950 .783 .656 .796
-# `default`, from benchmarks/README.md: truth .972 .786 .749 mIoU .835; KISS-ICP .953 .696 .670 mIoU .773
-DEFAULT = {"min_iou": {"ground": 0.95, "bushes": 0.74, "obstacles": 0.70}, "min_miou": 0.80}
-DEFAULT_KISS = {"min_iou": {"ground": 0.93, "bushes": 0.64, "obstacles": 0.62}, "min_miou": 0.74}
+# `default` (trail world, sim VERSION 2), from benchmarks/README.md: truth .955 .585 .836 mIoU .792;
+# KISS-ICP .883 .515 .774 mIoU .724
+DEFAULT = {"min_iou": {"ground": 0.93, "bushes": 0.55, "obstacles": 0.80}, "min_miou": 0.77}
+DEFAULT_KISS = {"min_iou": {"ground": 0.85, "bushes": 0.47, "obstacles": 0.73}, "min_miou": 0.69}
 
 
 @pytest.fixture(scope="module")

@@ -171,3 +171,15 @@ def test_class_weights_from_frequencies() -> None:
         weights_from_frequencies(f, "inverse")
     with pytest.raises(RossConfigError, match="all zero"):
         weights_from_frequencies([0.0, 0.0], "sqrt")
+
+
+def test_the_gpu_recipe_runs(data_root: Path, tmp_path: Path) -> None:
+    """experiment=paper_gpu (DeepLabv3-ResNet50 + aux head, SGD, poly, mixed precision) on CPU:
+    everything but the device and the precision is the recipe's."""
+    cfg, metrics, objects = _run(data_root, tmp_path / "run", [
+        "experiment=paper_gpu", "model.backbone=resnet50", "trainer=cpu", "trainer.precision=32",
+        "trainer.check_val_every_n_epoch=1", "data.num_workers=0", "data.pin_memory=false", "input=ch3",
+        "data.generate=null"])
+    assert cfg.model._target_.endswith("deeplabv3") and cfg.model.aux_loss and cfg.optimizer._target_ == "torch.optim.SGD"
+    assert objects["trainer"].global_step == 2 and np.isfinite(metrics["val/loss"])
+    assert (tmp_path / "run" / "results.json").is_file()
