@@ -13,6 +13,7 @@ world:
   gullies_per_ha: 0.0
   paved_patches_per_ha: 0.0
   margin_m: 40.0
+  raster_res_m: 0.05    # a 0.5 m reflector needs a fine object raster (0.2 m shifts its radar centre)
 trajectory:
   mode: stops
   stops: [[0.0, 0.0], [4.0, 1.5], [8.0, -1.0], [11.0, 2.0], [14.0, 0.0]]
@@ -23,3 +24,12 @@ truth_grid:
   resolution_m: 0.5
 calib_scene:
   reflectors: [[18.0, 5.0, 1.2, 0.25], [22.0, -4.0, 0.9, 0.25], [27.0, 1.5, 1.5, 0.25]]
+mounting:
+  # The true radar mounting differs from the recorded (nominal) one by a real-rig error
+  # (standard deviations per axis): several cm, a few degrees of yaw, about 1 deg roll/pitch.
+  # Only this preset has the key; others can add it with +mounting.error.yaw_deg=3 etc.
+  error:
+    translation_m: [0.04, 0.04, 0.03]
+    roll_deg: 1.0
+    pitch_deg: 1.0
+    yaw_deg: 3.0

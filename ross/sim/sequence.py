@@ -55,6 +55,26 @@ def perturb(T: np.ndarray, rng: np.random.Generator, err_m: float, err_deg: floa
     return T @ E
 
 
+def mounting_error(cfg: Any, seed: int, index: int) -> np.ndarray:
+    """The radar's mounting error ``E`` (4x4, radar frame: true ``T_base_radar = nominal @ E``).
+
+    ``cfg`` is the ``mounting`` node; its optional ``error`` node gives per-axis standard
+    deviations (``translation_m``: one value or [x, y, z]; ``roll_deg``, ``pitch_deg``, ``yaw_deg``).
+    Drawn from ``default_rng([seed, index, 13])``; the identity when ``error`` is absent or zero,
+    so configurations without it generate the same bytes as before the key existed.
+    """
+    err = cfg.get("error") if hasattr(cfg, "get") else None
+    if err is None:
+        return np.eye(4)
+    t_sig = np.broadcast_to(np.asarray(err.get("translation_m", 0.0), dtype=float), (3,))
+    r_sig = np.array([float(err.get(k, 0.0)) for k in ("roll_deg", "pitch_deg", "yaw_deg")])
+    if not (np.any(t_sig) or np.any(r_sig)):
+        return np.eye(4)
+    rng = np.random.default_rng([int(seed), index, 13])
+    t, rpy = rng.normal(0.0, 1.0, 3) * t_sig, np.radians(rng.normal(0.0, 1.0, 3) * r_sig)
+    return from_xyz_rpy(*t, *rpy)
+
+
 def radar_max_range(cfg: Any) -> float:
     """Radar max range: configured, or the truth grid's half-diagonal + 10 %."""
     if cfg.radar.max_range_m is not None:
@@ -99,7 +119,9 @@ def write_sequence(cfg: Any, seed: int, index: int, path: Path, meta: dict[str, 
                    progress: Callable[[int, int], None] = lambda done, total: None) -> Path:
     """Generate sequence ``index`` into ``path`` (meta.yaml last). ``cfg`` is the ``sim`` node."""
     world, t_us, T_wb, rng = build_sequence_world(cfg, seed, index)
-    rig = Rig.from_cfg(cfg.mounting)
+    design = Rig.from_cfg(cfg.mounting)  # the recorded (nominal) mounting
+    rig = Rig(design.T_base_radar @ mounting_error(cfg.mounting, seed, index), design.T_base_lidar,
+              design.T_base_imu)
     T_wr, T_wl, T_wi = T_wb @ rig.T_base_radar, T_wb @ rig.T_base_lidar, T_wb @ rig.T_base_imu
     lidar = LidarModel.from_cfg(cfg.lidar)
     radar = RadarModel.from_cfg(cfg.radar, radar_max_range(cfg))
@@ -121,8 +143,8 @@ def write_sequence(cfg: Any, seed: int, index: int, path: Path, meta: dict[str, 
                     "max_range_m": lidar.max_range_m}
     truth = Calib(rig.T_radar_lidar, rig.T_imu_lidar, radar=radar_params, lidar=lidar_params)
     err_rng = np.random.default_rng([int(seed), index, 7])
-    nominal = Calib(perturb(rig.T_radar_lidar, err_rng, float(mcfg.calib_error_m), float(mcfg.calib_error_deg)),
-                    perturb(rig.T_imu_lidar, err_rng, float(mcfg.calib_error_m), float(mcfg.calib_error_deg)),
+    nominal = Calib(perturb(design.T_radar_lidar, err_rng, float(mcfg.calib_error_m), float(mcfg.calib_error_deg)),
+                    perturb(design.T_imu_lidar, err_rng, float(mcfg.calib_error_m), float(mcfg.calib_error_deg)),
                     radar=radar_params, lidar=lidar_params)
     writer.write_calib(nominal, truth)
     for name, T in (("base", T_wb), ("radar", T_wr), ("lidar", T_wl), ("imu", T_wi)):
