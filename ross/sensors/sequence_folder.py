@@ -45,12 +45,13 @@ META = "meta.yaml"
 class Calib:
     """Extrinsics and sensor parameters of a sequence (``calib.yaml``).
 
-    ``T_radar_lidar`` maps lidar points into the radar frame; ``T_imu_lidar`` likewise.
+    ``T_radar_lidar`` maps lidar points into the radar frame; ``T_imu_lidar`` likewise (optional:
+    only needed where the IMU is used; ``None`` when the file has none).
     ``radar`` holds resolution_m, range_offset_m, encoder_size, azimuths, bins; ``lidar`` the model.
     """
 
     T_radar_lidar: np.ndarray
-    T_imu_lidar: np.ndarray
+    T_imu_lidar: np.ndarray | None = None
     radar: dict[str, Any] = field(default_factory=dict)
     lidar: dict[str, Any] = field(default_factory=dict)
 
@@ -61,19 +62,19 @@ class Calib:
                 None if enc is None else int(enc))
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "T_radar_lidar": np.asarray(self.T_radar_lidar, dtype=float).tolist(),
-            "T_imu_lidar": np.asarray(self.T_imu_lidar, dtype=float).tolist(),
-            "radar": dict(self.radar),
-            "lidar": dict(self.lidar),
-        }
+        d: dict[str, Any] = {"T_radar_lidar": np.asarray(self.T_radar_lidar, dtype=float).tolist()}
+        if self.T_imu_lidar is not None:
+            d["T_imu_lidar"] = np.asarray(self.T_imu_lidar, dtype=float).tolist()
+        d.update(radar=dict(self.radar), lidar=dict(self.lidar))
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], where: str) -> "Calib":
         try:
             return cls(
                 T_radar_lidar=require_rigid(np.array(d["T_radar_lidar"], dtype=float), f"{where}: T_radar_lidar"),
-                T_imu_lidar=require_rigid(np.array(d["T_imu_lidar"], dtype=float), f"{where}: T_imu_lidar"),
+                T_imu_lidar=None if d.get("T_imu_lidar") is None else
+                require_rigid(np.array(d["T_imu_lidar"], dtype=float), f"{where}: T_imu_lidar"),
                 radar=dict(d.get("radar", {})),
                 lidar=dict(d.get("lidar", {})),
             )
