@@ -1,0 +1,153 @@
+"""Static stops of a calibration drive, and the per-stop targets of each sensor.
+
+A stop is a time window in which the vehicle stands still. It is found from the LIDAR
+(no IMU and no extrinsic needed): each sweep's bright elevated clusters
+(:func:`ross.calib.lidar_targets.segment`) give a few centroids; a sweep is static when at least
+two centroids match one of the previous sweep and none of those moved more than ``static_tol_m``, and a run of static sweeps
+lasting ``min_stop_s`` is a stop. A stop (found or given) whose centroids drift more than
+``max_drift_m`` from its first to its last third of sweeps is skipped with a message (the vehicle crept).
+
+Per stop, the LIDAR target centres come from all its sweeps together (static, so they add up);
+the radar peaks of all its scans are clustered on a horizontal grid, and a cluster seen in at
+least ``min_scan_fraction`` of the scans is a target: its position is the mean over the scans
+(each scan's strongest peak in the cluster), its uncertainty the standard error of that mean.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from ross.calib.lidar_targets import LidarDetector, fit_octahedron, segment
+from ross.calib.radar_targets import RadarPeaks
+
+
+@dataclass
+class StopTargets:
+    """What one stop saw. Radar: ``radar_xy (K, 2)`` (slant-range polar → x, y, radar frame),
+    ``radar_range_m, radar_azimuth_rad, radar_sigma_m (K, 2)``, ``radar_energy_db (K,)``,
+    ``radar_scans (K,)``. LIDAR: ``lidar_xyz (L, 3)`` octahedron centres (lidar frame),
+    ``lidar_rms_m (L,)``."""
+
+    index: int
+    t0_us: int
+    t1_us: int
+    radar_range_m: np.ndarray
+    radar_azimuth_rad: np.ndarray
+    radar_sigma_m: np.ndarray
+    radar_energy_db: np.ndarray
+    radar_scans: np.ndarray
+    lidar_xyz: np.ndarray
+    lidar_rms_m: np.ndarray
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def radar_xy(self) -> np.ndarray:
+        return np.column_stack([self.radar_range_m * np.cos(self.radar_azimuth_rad),
+                                self.radar_range_m * np.sin(self.radar_azimuth_rad)])
+
+    def where(self) -> str:
+        return f"stop {self.index} ({self.t0_us} .. {self.t1_us} us)"
+
+
+def sweep_centroids(points: np.ndarray, det: LidarDetector) -> np.ndarray:
+    """``(K, 3)`` centroids (medians) of the reflector candidate clusters of one sweep (lidar frame)."""
+    clusters = segment(points, det)
+    return np.array([np.median(c, axis=0) for c in clusters]).reshape(-1, 3)
+
+
+def _matches(a: np.ndarray, b: np.ndarray, same_m: float = 0.3) -> float:
+    """Largest move (m) of the centroids of ``a`` matched to ``b`` (nearest within ``same_m``);
+    inf when fewer than two match."""
+    if len(a) == 0 or len(b) == 0:
+        return np.inf
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2).min(axis=1)
+    hit = d < same_m
+    return float(d[hit].max()) if hit.sum() >= 2 else np.inf
+
+
+def find_stops(stamps_us: np.ndarray, centroids: list[np.ndarray], *, static_tol_m: float,
+               min_stop_s: float) -> list[tuple[int, int]]:
+    """Windows ``(t0_us, t1_us)`` (first and last sweep start) of runs of static sweeps."""
+    static = np.array([False] + [_matches(centroids[i], centroids[i - 1]) <= static_tol_m
+                                 for i in range(1, len(centroids))])
+    stops, i = [], 0
+    while i < len(static):
+        if not static[i]:
+            i += 1
+            continue
+        j = i
+        while j + 1 < len(static) and static[j + 1]:
+            j += 1
+        t0, t1 = int(stamps_us[i - 1]), int(stamps_us[j])
+        if (t1 - t0) * 1e-6 >= min_stop_s:
+            stops.append((t0, t1))
+        i = j + 1
+    return stops
+
+
+def drift(centroids: list[np.ndarray]) -> float:
+    """How far (m) the targets moved during a stop: the largest move of a target's mean position
+    over the first third of the sweeps to that over the last third (inf if they cannot be followed)."""
+    c = [x for x in centroids if len(x)]
+    if len(c) < 3:
+        return np.inf
+    ref = c[0]
+    track = np.stack([x[np.linalg.norm(ref[:, None, :] - x[None, :, :], axis=2).argmin(axis=1)] for x in c])
+    if np.linalg.norm(track - ref[None], axis=2).max() > 1.0:
+        return np.inf
+    k = max(1, len(c) // 3)
+    return float(np.linalg.norm(track[:k].mean(axis=0) - track[-k:].mean(axis=0), axis=1).max())
+
+
+def lidar_stop_targets(points: np.ndarray, det: LidarDetector) -> tuple[np.ndarray, np.ndarray]:
+    """Octahedron centres ``(L, 3)`` and fit RMS ``(L,)`` from a stop's accumulated points ``(N, 4)``."""
+    fits = [fit_octahedron(c, det.half_size_m) for c in segment(points, det)]
+    return (np.array([f[0] for f in fits]).reshape(-1, 3), np.array([f[1] for f in fits]))
+
+
+def radar_stop_targets(peaks: list[RadarPeaks], *, cell_m: float = 0.25, min_scan_fraction: float = 0.6
+                       ) -> tuple[np.ndarray, ...]:
+    """Targets persistent over a stop's scans: ``range_m, azimuth_rad, sigma_m (K, 2), energy_db, scans``.
+
+    Peaks of all scans are put on a ``cell_m`` grid; 8-connected occupied cells form clusters;
+    per cluster and scan the strongest peak counts once."""
+    n_scans = len(peaks)
+    empty = (np.zeros(0), np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
+    if n_scans == 0:
+        return empty
+    scan = np.concatenate([np.full(len(p.range_m), i) for i, p in enumerate(peaks)])
+    if not len(scan):
+        return empty
+    rng = np.concatenate([p.range_m for p in peaks])
+    az = np.concatenate([p.azimuth_rad for p in peaks])
+    en = np.concatenate([p.energy_db for p in peaks])
+    xy = np.column_stack([rng * np.cos(az), rng * np.sin(az)])
+    cell = np.floor(xy / cell_m).astype(np.int64)
+    lo = cell.min(axis=0)
+    grid = np.zeros(tuple(cell.max(axis=0) - lo + 1), bool)
+    grid[tuple((cell - lo).T)] = True
+    lab, n = ndimage.label(grid, structure=np.ones((3, 3)))
+    comp = lab[tuple((cell - lo).T)] - 1
+    # the strongest peak per (cluster, scan)
+    order = np.lexsort((-en, scan, comp))
+    key = comp[order] * n_scans + scan[order]
+    first = order[np.r_[True, key[1:] != key[:-1]]]
+    c = comp[first]
+    counts = np.bincount(c, minlength=n)
+    keep = np.nonzero(counts >= max(2, int(np.ceil(min_scan_fraction * n_scans))))[0]
+    sel = np.isin(c, keep)
+    c, first = c[sel], first[sel]
+    out_r, out_a, out_s, out_e = [], [], [], []
+    for k in keep:  # one iteration per target (a handful)
+        idx = first[c == k]
+        a0 = az[idx[0]]
+        da = np.mod(az[idx] - a0 + np.pi, 2 * np.pi) - np.pi
+        r_m, a_m = rng[idx].mean(), a0 + da.mean()
+        m = len(idx)
+        sd = np.array([rng[idx].std(ddof=1), r_m * da.std(ddof=1)]) / np.sqrt(m) if m > 1 else np.full(2, np.nan)
+        out_r.append(r_m), out_a.append(np.mod(a_m, 2 * np.pi)), out_s.append(sd)
+        out_e.append(10 * np.log10(np.mean(10 ** (en[idx] / 10))))
+    return (np.array(out_r), np.array(out_a), np.array(out_s).reshape(-1, 2), np.array(out_e), counts[keep])
