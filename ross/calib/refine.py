@@ -1,0 +1,155 @@
+"""Learned refinement of the weakly observed parameters (z, roll, pitch) from return energy.
+
+A 2-D scanning radar does not measure a target's height, but its narrow elevation beam
+makes the energy returned by a reflector depend on where the reflector sits in elevation
+(after Jiang et al. 2023). :class:`EnergyModel` is a small MLP regressing the energy (dB)
+around a target from its elevation (deg) and range (m) in the radar frame; it is fitted on
+recordings whose extrinsic is known (:func:`fit_energy_model`). :func:`refine_extrinsic`
+then finds ``z, roll, pitch`` (``x, y, yaw`` held) whose predicted energies best explain the
+measured ones, up to one free energy offset (the radar's absolute gain need not match the
+training rig's), with a Gaussian prior around the starting point.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ross.calib.solve import Pairs
+from ross.errors import RossDataError
+from ross.fileio import write_text
+from ross.geometry import from_xyz_rpy, to_xyz_rpy, transform_points
+
+BUILTIN = Path(__file__).with_name("energy_twin.json")
+
+
+def target_features(T_radar_lidar: np.ndarray, lidar_xyz: np.ndarray) -> np.ndarray:
+    """``(N, 2)`` elevation (deg) and range (m) of LIDAR centres ``(N, 3)`` in the radar frame."""
+    p = transform_points(T_radar_lidar, lidar_xyz)
+    r = np.linalg.norm(p, axis=1)
+    return np.column_stack([np.degrees(np.arcsin(p[:, 2] / r)), r])
+
+
+@dataclass
+class EnergyModel:
+    """MLP ``features (N, 2) -> energy dB (N,)`` (tanh hidden layers); inputs and output standardised."""
+
+    weights: list[np.ndarray]
+    biases: list[np.ndarray]
+    x_mean: np.ndarray
+    x_std: np.ndarray
+    y_mean: float
+    y_std: float
+    noise_db: float
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        h = (np.asarray(x, float) - self.x_mean) / self.x_std
+        for k, (W, b) in enumerate(zip(self.weights, self.biases)):
+            h = h @ W + b
+            if k < len(self.weights) - 1:
+                h = np.tanh(h)
+        return h[:, 0] * self.y_std + self.y_mean
+
+    def save(self, path: str | Path) -> None:
+        doc = {"format": "ross-energy-mlp", "inputs": ["elevation_deg", "range_m"],
+               "weights": [w.tolist() for w in self.weights], "biases": [b.tolist() for b in self.biases],
+               "x_mean": self.x_mean.tolist(), "x_std": self.x_std.tolist(), "y_mean": self.y_mean,
+               "y_std": self.y_std, "noise_db": self.noise_db}
+        write_text(path, json.dumps(doc))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "EnergyModel":
+        path = Path(path)
+        try:
+            d = json.loads(path.read_text())
+            if d.get("format") != "ross-energy-mlp":
+                raise ValueError("format is not ross-energy-mlp")
+            return cls([np.array(w) for w in d["weights"]], [np.array(b) for b in d["biases"]],
+                       np.array(d["x_mean"]), np.array(d["x_std"]), float(d["y_mean"]), float(d["y_std"]),
+                       float(d["noise_db"]))
+        except FileNotFoundError:
+            raise RossDataError(f"{path}: energy model not found") from None
+        except (ValueError, KeyError, TypeError) as e:
+            raise RossDataError(f"{path}: not a ross energy model ({e})") from None
+
+
+def fit_energy_model(features: np.ndarray, energy_db: np.ndarray, *, hidden: tuple[int, ...] = (16, 16),
+                     steps: int = 3000, lr: float = 0.01, weight_decay: float = 1e-3, seed: int = 0) -> EnergyModel:
+    """Fit the MLP to ``features (N, 2)`` → ``energy_db (N,)`` (full-batch Adam, torch on the CPU)."""
+    import torch
+
+    torch.manual_seed(seed)
+    x = np.asarray(features, float)
+    y = np.asarray(energy_db, float)
+    xm, xs = x.mean(axis=0), x.std(axis=0) + 1e-9
+    ym, ys = float(y.mean()), float(y.std() + 1e-9)
+    X = torch.tensor((x - xm) / xs, dtype=torch.float64)
+    Y = torch.tensor((y - ym) / ys, dtype=torch.float64)
+    sizes = [2, *hidden, 1]
+    layers: list[torch.nn.Module] = []
+    for k in range(len(sizes) - 1):
+        layers.append(torch.nn.Linear(sizes[k], sizes[k + 1]).double())
+        if k < len(sizes) - 2:
+            layers.append(torch.nn.Tanh())
+    net = torch.nn.Sequential(*layers)
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=weight_decay)
+    for _ in range(steps):
+        opt.zero_grad()
+        loss = torch.mean((net(X)[:, 0] - Y) ** 2)
+        loss.backward()
+        opt.step()
+    lin = [m for m in net if isinstance(m, torch.nn.Linear)]
+    model = EnergyModel([m.weight.detach().numpy().T.copy() for m in lin], [m.bias.detach().numpy().copy() for m in lin],
+                        xm, xs, ym, ys, 0.0)
+    model.noise_db = float(np.std(model(x) - y))
+    return model
+
+
+def load_energy_model(spec: Any) -> EnergyModel | None:
+    """``builtin`` (the twin's model shipped with ROSS), a JSON path, or None / ``null`` (off)."""
+    if spec is None or str(spec).lower() in ("null", "none", "false", "off"):
+        return None
+    return EnergyModel.load(BUILTIN if str(spec) == "builtin" else spec)
+
+
+def refine_extrinsic(pairs: Pairs, T_start: np.ndarray, model: EnergyModel, cfg: Any,
+                     T_prior: np.ndarray | None = None) -> np.ndarray:
+    """``T_start`` with ``z, roll, pitch`` fitted to the measured energies (``x, y, yaw`` held).
+
+    Minimises ``Σ ((E_i - f(e_i, r_i) - b) / σ)² + prior`` over ``(z, roll, pitch, b)``, with
+    ``σ`` the model's training residual, the prior Gaussian around ``T_prior`` (default
+    ``T_start``) with ``cfg.prior_z_m`` / ``cfg.prior_deg``, and the search bounded by
+    ``cfg.z_range_m`` / ``cfg.angle_range_deg`` around ``T_start``."""
+    v0 = to_xyz_rpy(T_start)
+    vp = to_xyz_rpy(T_start if T_prior is None else T_prior)
+    sig = max(model.noise_db, 0.3)
+    pz, pa = float(cfg.prior_z_m), np.radians(float(cfg.prior_deg))
+    dz, da = float(cfg.z_range_m), np.radians(float(cfg.angle_range_deg))
+
+    def full(q: np.ndarray) -> np.ndarray:
+        v = v0.copy()
+        v[[2, 3, 4]] = q[:3]
+        return v
+
+    def f(q: np.ndarray) -> np.ndarray:
+        v = full(q)
+        pred = model(target_features(from_xyz_rpy(*v), pairs.lidar_xyz))
+        prior = np.array([(v[2] - vp[2]) / pz, (v[3] - vp[3]) / pa, (v[4] - vp[4]) / pa])
+        return np.concatenate([(pairs.energy_db - pred - q[3]) / sig, prior])
+
+    b0 = float(np.mean(pairs.energy_db - model(target_features(T_start, pairs.lidar_xyz))))
+    q0 = np.r_[v0[[2, 3, 4]], b0]
+    lo = np.r_[v0[2] - dz, v0[3] - da, v0[4] - da, b0 - 30.0]
+    hi = np.r_[v0[2] + dz, v0[3] + da, v0[4] + da, b0 + 30.0]
+    best = None
+    for start in (q0, *[q0 + np.r_[0.0, s * da / 2, t * da / 2, 0.0] for s in (-1, 1) for t in (-1, 1)]):
+        r = least_squares(f, np.clip(start, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), loss="soft_l1", f_scale=2.0,
+                          x_scale=[0.02, 0.005, 0.005, 1.0])
+        if best is None or r.cost < best.cost:
+            best = r
+    return from_xyz_rpy(*full(best.x))
