@@ -19,6 +19,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "radar": ("ross.commands.radar", "radar tools: `ross radar cart` polar -> Cartesian PNGs"),
     "labels": ("ross.datasets.labelgen.command", "generate radar labels and HDF5 files (Hydra overrides)"),
     "baseline": ("ross.commands.baseline", "majority / threshold / CFAR baselines -> results.json"),
+    "calib": ("ross.calib.command", "LIDAR-RADAR extrinsic calibration from reflector stops (Hydra overrides)"),
     "analyze": ("ross.commands.analyze", "`ross analyze intensity` (Fig. 5), `ross analyze radar-stats`"),
 }
 

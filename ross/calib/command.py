@@ -1,0 +1,122 @@
+"""``ross calib raw_dir=DIR out=FILE [key=value ...]``: LIDAR-RADAR extrinsic calibration.
+
+Hydra overrides of ``conf/calib.yaml``. ``raw_dir`` is a sequence folder recorded at the
+reflector stops (or a folder holding exactly one); ``out`` the calib.yaml written (the input's
+keys with the estimated ``T_radar_lidar``, and a ``calibration`` report block). A picture of
+the LIDAR targets projected onto the radar image before and after goes beside it.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ross.errors import RossConfigError, RossDataError
+
+
+def find_sequence(raw_dir: Path) -> Path:
+    """The sequence folder ``raw_dir`` or the single one inside it."""
+    if (raw_dir / "meta.yaml").is_file() or (raw_dir / "calib.yaml").is_file():
+        return raw_dir
+    if not raw_dir.is_dir():
+        raise RossDataError(f"raw_dir={raw_dir}: folder not found")
+    inner = sorted(p for p in raw_dir.iterdir() if (p / "meta.yaml").is_file())
+    if len(inner) != 1:
+        raise RossDataError(f"raw_dir={raw_dir}: expected a sequence folder or a folder with exactly one, "
+                            f"found {len(inner)} ({', '.join(p.name for p in inner[:5]) or 'none'})")
+    return inner[0]
+
+
+def summary(res, seq_name: str, out: Path, truth=None) -> str:
+    """One screen: stops, targets, the estimate against the nominal, residuals, notes."""
+    from ross.calib.output import xyz_rpy_dict
+
+    nom, est = xyz_rpy_dict(res.T_nominal), xyz_rpy_dict(res.T_final)
+    lines = [f"ross calib: {seq_name}: {len(set(res.pairs.stop.tolist()))} stops used of {len(res.stops)}, "
+             f"{len(res.pairs)} target pairs; z/roll/pitch {'refined from return energy' if res.refined else 'kept nominal'}",
+             f"  {'':10}{'x m':>9}{'y m':>9}{'z m':>9}{'roll°':>8}{'pitch°':>8}{'yaw°':>8}"]
+
+    def row(name, d):
+        return (f"  {name:<10}{d['x']:9.4f}{d['y']:9.4f}{d['z']:9.4f}{np.degrees(d['roll']):8.3f}"
+                f"{np.degrees(d['pitch']):8.3f}{np.degrees(d['yaw']):8.3f}")
+
+    lines += [row("nominal", nom), row("estimate", est)]
+    if truth is not None:
+        lines.append(row("truth", xyz_rpy_dict(truth)))
+    r = res.residuals_m
+    lines.append(f"  residuals per target (m): range rms {np.sqrt(np.mean(r[:, 0] ** 2)):.3f} max {np.abs(r[:, 0]).max():.3f}, "
+                 f"azimuth rms {np.sqrt(np.mean(r[:, 1] ** 2)):.3f} max {np.abs(r[:, 1]).max():.3f}")
+    lines += [f"  note: {n}" for n in res.notes]
+    lines.append(f"  wrote {out}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``ross calib`` (a RossError propagates to ross.cli: one line, exit 2)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return 0
+    from hydra.errors import HydraException
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    from ross.config import compose
+
+    try:
+        cfg = compose("calib", argv)
+        raw_dir, out = Path(str(cfg.raw_dir)), Path(str(cfg.out))
+    except (HydraException, OmegaConfBaseException) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise RossConfigError(f"ross calib {' '.join(argv)}: {first} (usage: ross calib raw_dir=DIR out=FILE)") from None
+    from ross.calib.output import projection_picture, write_calib_yaml
+    from ross.calib.pipeline import calibrate
+    from ross.calib.refine import load_energy_model
+    from ross.sensors.sequence_folder import SequenceFolder
+
+    seq = SequenceFolder(find_sequence(raw_dir))
+    model = load_energy_model(cfg.energy_model)
+    with _Bar(bool(cfg.progress)) as bar:
+        res = calibrate(seq, cfg, progress=bar.update, energy_model=model)
+    method = "reflectors: CFAR + octahedron fit + Kabsch/LM" + (" + energy MLP (z, roll, pitch)" if model else "")
+    write_calib_yaml(out, seq, res, method)
+    wrote = [str(out)]
+    if cfg.figure is not False and str(cfg.figure).lower() != "false":
+        fig = out.with_name(out.stem + "_projection.png") if cfg.figure is None else Path(str(cfg.figure))
+        projection_picture(fig, seq, res)
+        wrote.append(str(fig))
+    print(summary(res, seq.name, " and ".join(wrote), seq.truth_calib.T_radar_lidar if seq.truth_calib else None))
+    return 0
+
+
+class _Bar:
+    """A rich progress bar per stage (none when ``show`` is false)."""
+
+    def __init__(self, show: bool) -> None:
+        self.show, self.progress, self.tasks = show, None, {}
+
+    def __enter__(self) -> "_Bar":
+        if self.show:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                     TimeElapsedColumn(), transient=True)
+            self.progress.__enter__()
+        return self
+
+    def update(self, stage: str, done: int, total: int) -> None:
+        if self.progress is None:
+            return
+        if stage not in self.tasks:
+            self.tasks[stage] = self.progress.add_task(stage, total=total)
+        self.progress.update(self.tasks[stage], completed=done, total=total)
+
+    def __exit__(self, *exc) -> None:
+        if self.progress is not None:
+            self.progress.__exit__(*exc)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,157 @@
+"""The calibration pipeline over one sequence folder: stops → targets → matches → solve → refine.
+
+``calibrate(seq, cfg)`` returns a :class:`CalibResult`; ``cfg`` is the ``conf/calib.yaml`` node.
+Messages (skipped stops and why) are collected in ``result.notes``; errors a user can cause
+(too few targets, a degenerate layout) raise :class:`~ross.errors.RossDataError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ross.calib.lidar_targets import LidarDetector
+from ross.calib.match import check_layout, match_stop
+from ross.calib.radar_targets import RadarDetector, detect_peaks
+from ross.calib.solve import Pairs, closed_form, residuals_m, solve_planar
+from ross.calib.stops import StopTargets, drift, find_stops, lidar_stop_targets, radar_stop_targets, sweep_centroids
+from ross.errors import RossDataError
+from ross.sensors.sequence_folder import SequenceFolder
+
+
+@dataclass
+class CalibResult:
+    """``T_radar_lidar`` estimates (nominal, closed form, planar solve, final), the matched
+    pairs, per-pair residuals ``(N, 2)`` m (range, tangential) of the final estimate, stops, notes."""
+
+    T_nominal: np.ndarray
+    T_closed_form: np.ndarray
+    T_planar: np.ndarray
+    T_final: np.ndarray
+    pairs: Pairs
+    residuals_m: np.ndarray
+    stops: list[StopTargets]
+    notes: list[str] = field(default_factory=list)
+    refined: bool = False
+
+
+def _stop_windows(seq: SequenceFolder, cfg: Any, det: LidarDetector, notes: list[str],
+                  tick: Callable[[], None]) -> list[tuple[int, int, list[np.ndarray]]]:
+    """Stops ``(t0, t1, per-sweep centroids)``, found from the LIDAR or taken from ``cfg.stops``."""
+    stamps = seq.lidar_stamps_us
+    cents = []
+    for s in stamps:
+        scan = seq.read_lidar(int(s), with_labels=False)
+        cents.append(sweep_centroids(scan.points, det))
+        tick()
+    if cfg.stops is not None:
+        wins = [(int(a), int(b)) for a, b in cfg.stops]
+    else:
+        wins = find_stops(stamps, cents, static_tol_m=float(cfg.static_tol_m), min_stop_s=float(cfg.min_stop_s))
+    out = []
+    for t0, t1 in wins:
+        inside = (stamps >= t0) & (stamps <= t1)
+        out.append((t0, t1, [c for c, k in zip(cents, inside) if k]))
+    return out
+
+
+def collect_stops(seq: SequenceFolder, cfg: Any, progress: Callable[[str, int, int], None] | None = None
+                  ) -> tuple[list[StopTargets], list[str]]:
+    """Per-stop radar and LIDAR targets of ``seq``, and the messages of skipped stops."""
+    ldet, rdet = LidarDetector.from_cfg(cfg.lidar), RadarDetector.from_cfg(cfg.radar)
+    notes: list[str] = []
+    n_l = len(seq.lidar_stamps_us)
+    done = [0]
+
+    def tick() -> None:
+        done[0] += 1
+        if progress:
+            progress("lidar sweeps", done[0], n_l)
+
+    wins = _stop_windows(seq, cfg, ldet, notes, tick)
+    stops: list[StopTargets] = []
+    for i, (t0, t1, cents) in enumerate(wins):
+        where = f"stop {i} ({t0} .. {t1} us)"
+        d = drift(cents)
+        if d > float(cfg.max_drift_m):
+            notes.append(f"{where} skipped: the targets moved {d:.3f} m during it (motion; limit "
+                         f"max_drift_m={cfg.max_drift_m})" if np.isfinite(d) else
+                         f"{where} skipped: the LIDAR targets are not stable during it (motion or too few sweeps)")
+            continue
+        ls = seq.lidar_stamps_us[(seq.lidar_stamps_us >= t0) & (seq.lidar_stamps_us <= t1)]
+        pts = [seq.read_lidar(int(s), with_labels=False) for s in ls]
+        points = np.concatenate([p.points[p.returns()] for p in pts]) if pts else np.zeros((0, 4), np.float32)
+        lxyz, lrms = lidar_stop_targets(points, ldet)
+        rs = seq.radar_stamps_us
+        peaks = []
+        for s in rs[(rs >= t0) & (rs <= t1 + seq_period(seq))]:
+            scan = seq.read_radar(int(s))
+            if scan.azimuth_time_us.min() >= t0 and scan.azimuth_time_us.max() <= t1 + lidar_period(seq):
+                peaks.append(detect_peaks(scan, rdet))
+        r, a, sd, e, n = radar_stop_targets(peaks, cell_m=float(cfg.radar.cluster_cell_m),
+                                            min_scan_fraction=float(cfg.radar.min_scan_fraction))
+        stops.append(StopTargets(index=i, t0_us=t0, t1_us=t1, radar_range_m=r, radar_azimuth_rad=a,
+                                 radar_sigma_m=sd, radar_energy_db=e, radar_scans=n, lidar_xyz=lxyz,
+                                 lidar_rms_m=lrms))
+        if progress:
+            progress("stops", i + 1, len(wins))
+    return stops, notes
+
+
+def seq_period(seq: SequenceFolder) -> int:
+    """Radar revolution period (us) from the calibration's ``radar.rate_hz`` (4 Hz if absent)."""
+    return int(round(1e6 / float(seq.calib.radar.get("rate_hz", 4.0))))
+
+
+def lidar_period(seq: SequenceFolder) -> int:
+    return int(round(1e6 / float(seq.calib.lidar.get("rate_hz", 10.0))))
+
+
+def match_all(stops: list[StopTargets], T_nominal: np.ndarray, cfg: Any, notes: list[str]) -> Pairs:
+    """Matched pairs of every usable stop; one clear error when no stop has three targets in both."""
+    rows = []
+    found = []
+    for st in stops:
+        nr, nl = len(st.radar_range_m), len(st.lidar_xyz)
+        found.append(f"{st.where()}: radar {nr}, lidar {nl}")
+        if nr < 3 or nl < 3:
+            notes.append(f"{st.where()} skipped: {nr} radar and {nl} LIDAR targets (need ≥ 3 in both)")
+            continue
+        ri, li, rms = match_stop(st.radar_xy, st.lidar_xyz, T_nominal, gate_m=float(cfg.match.gate_m),
+                                 max_yaw_deg=float(cfg.match.max_yaw_deg), max_shift_m=float(cfg.match.max_shift_m))
+        if len(ri) < 3:
+            notes.append(f"{st.where()} skipped: no consistent assignment of 3 of its {nr} radar and {nl} LIDAR "
+                         f"targets (gate {cfg.match.gate_m} m)")
+            continue
+        check_layout(st.lidar_xyz[li], st.where(), float(cfg.match.min_spread_m))
+        rows.append((st, ri, li))
+    if not rows:
+        raise RossDataError("fewer than three reflectors found in both sensors at every stop — "
+                            + "; ".join(found or ["no static stop found"]))
+    return Pairs(lidar_xyz=np.concatenate([st.lidar_xyz[li] for st, ri, li in rows]),
+                 range_m=np.concatenate([st.radar_range_m[ri] for st, ri, li in rows]),
+                 azimuth_rad=np.concatenate([st.radar_azimuth_rad[ri] for st, ri, li in rows]),
+                 sigma_m=np.concatenate([st.radar_sigma_m[ri] for st, ri, li in rows]),
+                 energy_db=np.concatenate([st.radar_energy_db[ri] for st, ri, li in rows]),
+                 stop=np.concatenate([np.full(len(ri), st.index) for st, ri, li in rows]))
+
+
+def calibrate(seq: SequenceFolder, cfg: Any, progress: Callable[[str, int, int], None] | None = None,
+              energy_model: Any = None) -> CalibResult:
+    """Estimate ``T_radar_lidar`` of ``seq`` from its reflector stops (``cfg``: conf/calib.yaml)."""
+    T0 = seq.calib.T_radar_lidar
+    stops, notes = collect_stops(seq, cfg, progress)
+    pairs = match_all(stops, T0, cfg, notes)
+    T_cf = closed_form(pairs, T0)
+    T_pl = solve_planar(pairs, T_cf, floor_m=float(cfg.solve.floor_m))
+    T_fin, refined = T_pl, False
+    if energy_model is not None:
+        from ross.calib.refine import refine_extrinsic
+
+        T_fin = refine_extrinsic(pairs, T_pl, energy_model, cfg.refine)
+        T_fin = solve_planar(pairs, T_fin, floor_m=float(cfg.solve.floor_m))
+        refined = True
+    return CalibResult(T_nominal=T0, T_closed_form=T_cf, T_planar=T_pl, T_final=T_fin, pairs=pairs,
+                       residuals_m=residuals_m(T_fin, pairs), stops=stops, notes=notes, refined=refined)
