@@ -1,0 +1,262 @@
+"""LIDAR-RADAR reflector calibration (`ross calib`, ross.calib): detection, matching, solve,
+refinement, real calibration files, bad input, and the twin's mounting error."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from ross.calib.files import read_calib_file, read_transforms, to_rep103
+from ross.calib.lidar_targets import LidarDetector, fit_octahedron, segment
+from ross.calib.match import check_layout, match_stop
+from ross.calib.radar_targets import RadarDetector, detect_peaks
+from ross.calib.solve import Pairs, closed_form, kabsch, residuals_m, solve_planar
+from ross.calib.stops import StopTargets, drift, find_stops, radar_stop_targets
+from ross.errors import RossDataError
+from ross.geometry import from_xyz_rpy, invert, to_xyz_rpy, transform_points
+from ross.sensors.navtech import PolarScan
+
+RES = 0.175
+
+
+def polar_scan(targets: list[tuple[float, float, float]], rng: np.random.Generator, A: int = 400, R: int = 300,
+               saturate: bool = False) -> PolarScan:
+    """A polar scan (16-bit dB codes, 80 dB full scale) of point targets ``(range_m, az_rad, peak_db)``
+    seen through a Gaussian beam (1.8°) and range spread (1.4 bins), on a noisy floor."""
+    az = np.sort(np.mod(np.arange(A) * 2 * np.pi / A + rng.normal(0, 2e-4, A), 2 * np.pi))
+    ranges = (np.arange(R) + 0.5) * RES
+    lin = 10 ** (rng.normal(20, 2.0, (A, R)) / 10)
+    s_az, s_r = np.radians(1.8) / 2.3548, 1.4 * RES
+    for r0, a0, db in targets:
+        da = np.mod(az - a0 + np.pi, 2 * np.pi) - np.pi
+        lin += 10 ** (db / 10) * np.exp(-0.5 * (da[:, None] / s_az) ** 2 - 0.5 * ((ranges[None] - r0) / s_r) ** 2)
+    dbs = 10 * np.log10(lin)
+    if saturate:
+        dbs = np.minimum(dbs, 80.0)
+    code = np.clip(np.rint(dbs / 80.0 * 65535), 0, 65535).astype(np.uint16)
+    t = 1_780_000_000_000_000 + np.arange(A, dtype=np.int64) * 625
+    return PolarScan(power=code, azimuth_rad=az, azimuth_time_us=t, resolution_m=RES, range_offset_m=0.0,
+                     encoder=np.arange(A) * 14, encoder_size=5600, valid=np.ones(A, bool))
+
+
+@pytest.mark.parametrize("kind", ["ca", "os"])
+@pytest.mark.parametrize("peak", ["centroid", "parabola"])
+def test_radar_peaks_found_below_a_bin(kind, peak):
+    rng = np.random.default_rng(1)
+    truth = [(18.23, 0.31, 70.0), (24.61, 5.9, 66.0), (33.05, 2.2, 75.0)]
+    det = RadarDetector(kind=kind, peak=peak)
+    pk = detect_peaks(polar_scan(truth, rng), det)
+    assert len(pk.range_m) == 3
+    for r0, a0, _ in truth:
+        k = np.argmin(np.abs(pk.range_m - r0))
+        assert abs(pk.range_m[k] - r0) < 0.03  # a sixth of a bin
+        assert np.degrees(abs(np.mod(pk.azimuth_rad[k] - a0 + np.pi, 2 * np.pi) - np.pi)) < 0.1  # ~1/9 of a step
+
+
+def test_saturated_radar_peak_is_centred():
+    rng = np.random.default_rng(2)
+    pk = detect_peaks(polar_scan([(20.4, 1.0, 90.0)], rng, saturate=True), RadarDetector())
+    k = np.argmax(pk.energy_db)
+    assert abs(pk.range_m[k] - 20.4) < 0.04 and np.degrees(abs(pk.azimuth_rad[k] - 1.0)) < 0.15
+
+
+def test_radar_targets_persist_over_a_stop_and_noise_does_not():
+    rng = np.random.default_rng(3)
+    scans = [polar_scan([(18.0, 0.3, 70.0), (22.0, -0.4 % (2 * np.pi), 68.0), (27.0, 0.05, 72.0)]
+                        + [(rng.uniform(5, 45), rng.uniform(0, 2 * np.pi), 60.0)], rng) for _ in range(6)]
+    peaks = [detect_peaks(s, RadarDetector()) for s in scans]
+    r, a, sd, e, n = radar_stop_targets(peaks)
+    assert sorted(np.round(r).tolist()) == [18, 22, 27]  # the one-scan blips are dropped
+    assert np.all(n == 6) and np.all(sd < 0.05)
+
+
+def octahedron_points(centre, a, yaw, rng, sensor=np.zeros(3), n=4000, stand=True, noise=0.005):
+    """Points on the faces of an octahedron that face ``sensor``, plus its stand below it."""
+    u = rng.uniform(-1, 1, (n, 3))
+    u /= np.abs(u).sum(axis=1, keepdims=True)  # on |x|+|y|+|z| = 1
+    R = Rotation.from_euler("z", yaw).as_matrix()
+    p = (u * a) @ R.T + centre
+    normal = np.sign(u) @ R.T
+    vis = np.einsum("ij,ij->i", normal, sensor - p) > 0
+    p = p[vis][:300] + rng.normal(0, noise, (min(300, vis.sum()), 3))
+    if stand:
+        z = np.linspace(centre[2] - a - 0.8, centre[2] - a - 0.02, 12)
+        p = np.vstack([p, np.column_stack([np.full(12, centre[0]), np.full(12, centre[1]), z])])
+    return p
+
+
+def test_lidar_octahedron_centre_beats_the_point_mean():
+    rng = np.random.default_rng(4)
+    c = np.array([15.0, -3.0, 0.2])
+    pts = octahedron_points(c, 0.25, 0.4, rng)
+    est, rms = fit_octahedron(pts, 0.25)
+    assert np.linalg.norm(est - c) < 0.01 and rms < 0.01
+    assert np.linalg.norm(pts.mean(axis=0) - c) > 0.05  # the visible faces bias a plain mean
+
+
+def test_lidar_segmentation_finds_bright_elevated_reflectors_only():
+    rng = np.random.default_rng(5)
+    ground = np.column_stack([rng.uniform(-30, 30, 40000), rng.uniform(-30, 30, 40000),
+                              rng.normal(-1.2, 0.02, 40000), rng.uniform(10, 60, 40000)])
+    centres = [np.array([12.0, 3.0, 0.0]), np.array([18.0, -5.0, 0.3]), np.array([25.0, 1.0, -0.2])]
+    refl = [np.column_stack([octahedron_points(c, 0.25, 0.3 * i, rng), np.full(312, 200.0)]) for i, c in enumerate(centres)]
+    dull = np.column_stack([octahedron_points(np.array([8.0, -8.0, 0.0]), 0.25, 0.0, rng), np.full(312, 40.0)])
+    bright_flat = np.column_stack([rng.uniform(5, 6, (50, 2)), np.full(50, -1.2), np.full(50, 220.0)])
+    clusters = segment(np.vstack([ground, *refl, dull, bright_flat]).astype(np.float32), LidarDetector())
+    assert len(clusters) == 3
+    found = np.array(sorted((fit_octahedron(c, 0.25)[0] for c in clusters), key=lambda v: v[0]))
+    assert np.abs(found - np.array(centres)).max() < 0.02
+
+
+def random_rig(rng, yaw_deg=3.0) -> tuple[np.ndarray, np.ndarray]:
+    """(true, nominal) T_radar_lidar: lidar 0.3 m behind / 0.4 m above, the truth off by a mount error."""
+    nominal = from_xyz_rpy(-0.3, 0.0, 0.4, 0.0, 0.0, 0.0)
+    err = from_xyz_rpy(*rng.normal(0, 0.04, 3), *np.radians([0.8, -0.6, yaw_deg]))
+    return invert(err) @ nominal, nominal
+
+
+def measure(T: np.ndarray, lidar_xyz: np.ndarray, rng, sd=(0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    p = transform_points(T, lidar_xyz)
+    r = np.linalg.norm(p, axis=1) + rng.normal(0, sd[0], len(p))
+    a = np.arctan2(p[:, 1], p[:, 0]) + rng.normal(0, sd[1], len(p)) / r
+    return r, np.mod(a, 2 * np.pi)
+
+
+def test_kabsch_recovers_a_known_rotation():
+    rng = np.random.default_rng(6)
+    P = rng.normal(0, 5, (7, 3))
+    T = from_xyz_rpy(0.4, -1.2, 0.3, *np.radians([10.0, -20.0, 135.0]))
+    assert np.allclose(kabsch(P, transform_points(T, P)), T, atol=1e-9)
+
+
+def test_match_ignores_one_spurious_target_per_sensor():
+    rng = np.random.default_rng(7)
+    T_true, T_nom = random_rig(rng)
+    lid = np.array([[18.0, 5.0, 0.0], [22.0, -4.0, -0.3], [27.0, 1.5, 0.3]])
+    r, a = measure(T_true, lid, rng)
+    radar_xy = np.column_stack([r * np.cos(a), r * np.sin(a)])
+    radar_xy = np.vstack([radar_xy[[2, 0]], [[20.0, 9.0]], radar_xy[[1]]])  # shuffled + a spurious one
+    lid_all = np.vstack([[[10.0, -7.0, 0.1]], lid[[1, 2, 0]]])  # a spurious one first, shuffled
+    ri, li, rms = match_stop(radar_xy, lid_all, T_nom)
+    pairs = sorted(zip(ri.tolist(), li.tolist()))
+    assert pairs == [(0, 2), (1, 3), (3, 1)] and rms < 0.05
+
+
+def test_planar_solve_recovers_x_y_yaw_over_stops():
+    rng = np.random.default_rng(8)
+    T_true, T_nom = random_rig(rng, yaw_deg=-2.5)
+    world = np.array([[18.0, 5.0, 0.0], [22.0, -4.0, -0.3], [27.0, 1.5, 0.3]])
+    lid = np.vstack([world - [4.0 * k, 1.5 * (-1) ** k, 0.0] for k in range(5)])
+    r, a = measure(T_true, lid, rng, sd=(0.01, 0.01))
+    pairs = Pairs(lidar_xyz=lid, range_m=r, azimuth_rad=a, sigma_m=np.full((len(r), 2), 0.01),
+                  energy_db=np.zeros(len(r)), stop=np.repeat(np.arange(5), 3))
+    # z, roll, pitch held at the truth: x, y, yaw come out within a few mm / hundredths of a degree
+    v = to_xyz_rpy(T_true)
+    start = from_xyz_rpy(*to_xyz_rpy(T_nom)[:2], v[2], v[3], v[4], to_xyz_rpy(T_nom)[5])
+    est = solve_planar(pairs, start)
+    d = to_xyz_rpy(est) - v
+    assert np.abs(d[:2]).max() < 0.01 and abs(np.degrees(d[5])) < 0.05
+    assert np.abs(residuals_m(est, pairs)).max() < 0.04
+    cf = closed_form(pairs, T_nom)  # the closed form gets yaw from the nominal's 2.5 deg to well below 1 deg
+    assert abs(np.degrees(to_xyz_rpy(cf)[5] - v[5])) < 0.5
+
+
+def test_collinear_layout_is_refused():
+    line = np.array([[18.0, 0.0, 0.0], [22.0, 0.02, 0.01], [27.0, -0.01, 0.0]])
+    with pytest.raises(RossDataError, match="collinear"):
+        check_layout(line, "stop 0")
+    check_layout(np.array([[18.0, 5.0, 0.0], [22.0, -4.0, 0.0], [27.0, 1.5, 0.3]]), "stop 0")
+
+
+def test_fewer_than_three_targets_names_what_was_found_where():
+    from omegaconf import OmegaConf
+
+    from ross.calib.pipeline import match_all
+    from ross.config import compose
+
+    cfg = compose("calib", ["raw_dir=x", "out=y"])
+    e = np.zeros(0)
+    st = StopTargets(index=0, t0_us=1, t1_us=2, radar_range_m=np.array([18.0, 22.0]),
+                     radar_azimuth_rad=np.array([0.1, 6.0]), radar_sigma_m=np.full((2, 2), 0.01),
+                     radar_energy_db=np.zeros(2), radar_scans=np.array([5, 5]),
+                     lidar_xyz=np.array([[18.0, 2.0, 0.0], [22.0, -3.0, 0.0], [27.0, 1.0, 0.0]]), lidar_rms_m=np.zeros(3))
+    with pytest.raises(RossDataError, match=r"stop 0 \(1 .. 2 us\): radar 2, lidar 3"):
+        match_all([st], np.eye(4), cfg, [])
+    assert OmegaConf.is_config(cfg)
+
+
+def test_stop_finding_and_motion_drift():
+    rng = np.random.default_rng(9)
+    base = np.array([[18.0, 5.0, 0.0], [22.0, -4.0, 0.0], [27.0, 1.5, 0.3]])
+    x = np.r_[np.zeros(20), np.linspace(0, 4, 30), np.full(20, 4.0)]  # stand, drive 4 m, stand
+    cents = [base - [xi, 0, 0] + rng.normal(0, 0.01, (3, 3)) for xi in x]
+    stamps = np.arange(len(x), dtype=np.int64) * 100_000
+    stops = find_stops(stamps, cents, static_tol_m=0.06, min_stop_s=1.5)
+    assert len(stops) == 2 and stops[0][1] <= 2_000_000 and stops[1][0] >= 4_900_000
+    assert drift(cents[:20]) < 0.03
+    creep = [base - [0.004 * i, 0, 0] + rng.normal(0, 0.005, (3, 3)) for i in range(30)]  # 4 cm/s creep
+    assert drift(creep) > 0.05
+
+
+# ------------------------------------------------------------------ real calibration files
+
+
+def test_boreas_text_matrix_z_down_is_refused_or_converted(realdata):
+    path = realdata / "boreas_calib" / "T_radar_lidar.txt"
+    tf = read_transforms(path)
+    assert set(tf) == {"T_radar_lidar"} and tf["T_radar_lidar"][2, 2] == -1.0
+    with pytest.raises(RossDataError, match="z axis points down.*z_down=convert"):
+        read_calib_file(path)
+    calib, notes = read_calib_file(path, z_down="convert")
+    T = calib.T_radar_lidar
+    assert T[2, 2] == 1.0 and np.isclose(T[2, 3], -0.21) and len(notes) == 1 and "converted" in notes[0]
+    # the Boreas LIDAR looks forward: its +x maps to the radar's +x (yaw ~ -2.25 deg), and no IMU is needed
+    assert T[0, 0] > 0.99 and calib.T_imu_lidar is None
+    assert abs(np.degrees(to_xyz_rpy(T)[5]) + 2.25) < 0.05
+
+
+def test_z_up_boreas_applanix_and_xyz_rpy_forms(realdata, tmp_path):
+    T = read_transforms(realdata / "boreas_calib" / "T_applanix_lidar.txt")["T_applanix_lidar"]
+    assert to_rep103(T, "x")[1] is None  # z-up: used as is, no message
+    tf = read_transforms(realdata / "oord_extrinsics" / "extrinsics.yaml")
+    assert {"T_base_radar", "T_base_bfly", "T_base_gps"} <= set(tf)
+    assert np.allclose(tf["T_base_gps"][:3, 3], [-0.7634, 0, 0])
+    # a rig file in that form with a LIDAR: T_radar_lidar through the common base
+    (tmp_path / "rig.yaml").write_text("radar: {x: 0.35, y: 0, z: 0.85, roll: 0, pitch: 0, yaw: 0}\n"
+                                       "lidar: {x: 0.05, y: 0, z: 1.25, roll: 0, pitch: 0, yaw: 3.0}\n")
+    calib, notes = read_calib_file(tmp_path / "rig.yaml", angles="deg")
+    assert np.allclose(calib.T_radar_lidar[:3, 3], [-0.3, 0, 0.4]) and not notes
+    assert np.isclose(np.degrees(to_xyz_rpy(calib.T_radar_lidar)[5]), 3.0)
+
+
+def test_radiate_and_4x4_yaml(realdata, tmp_path):
+    calib, _ = read_calib_file(realdata / "radiate_tiny_foggy" / "default-calib.yaml")
+    assert np.allclose(calib.T_radar_lidar[:3, 3], [0.6003, -0.120102, 0.250012])
+    assert np.isclose(np.degrees(to_xyz_rpy(calib.T_radar_lidar)[5]), 0.000934, atol=1e-6)  # R is in degrees
+    T = from_xyz_rpy(-0.3, 0.01, 0.4, 0.01, -0.02, 0.05)
+    (tmp_path / "c.yaml").write_text(f"T_radar_lidar: {T.tolist()}\nT_imu_lidar: {np.eye(4).tolist()}\n")
+    c2, _ = read_calib_file(tmp_path / "c.yaml")
+    assert np.allclose(c2.T_radar_lidar, T) and np.allclose(c2.T_imu_lidar, np.eye(4))
+    (tmp_path / "bad.txt").write_text("1 0 0\n0 1 0\n")
+    with pytest.raises(RossDataError, match="16 numbers"):
+        read_transforms(tmp_path / "bad.txt")
+
+
+# ------------------------------------------------------------------ the twin
+
+
+def test_mounting_error_only_where_configured():
+    from ross.sim.generator import fingerprint, load_config
+    from ross.sim.sequence import mounting_error
+
+    default = load_config(["preset=default", "out_dir=/tmp/x"])
+    assert "error" not in default.mounting and "error" not in fingerprint(default)["mounting"]
+    assert np.array_equal(mounting_error(default.mounting, 0, 0), np.eye(4))
+    calib = load_config(["preset=calib", "out_dir=/tmp/x"])
+    errs = np.array([to_xyz_rpy(mounting_error(calib.mounting, s, 0)) for s in range(40)])
+    assert 0.02 < np.abs(errs[:, :3]).mean() < 0.06  # several cm
+    assert 1.5 < np.degrees(np.abs(errs[:, 5])).mean() < 4.0 and np.degrees(np.abs(errs[:, 3:5])).mean() < 1.5
+    assert not np.array_equal(errs[0], errs[1])
