@@ -40,6 +40,7 @@ match:
   min_spread_m: 0.5
 solve:
   floor_m: 0.02        # added to each target's radar standard error (m)
+  range_bias: true     # estimate the radar range bias of the reflectors (their return comes from the near faces)
 refine:
   z_range_m: 0.2       # search ± around the planar solve
   angle_range_deg: 3.0

@@ -151,15 +151,18 @@ def test_planar_solve_recovers_x_y_yaw_over_stops():
     world = np.array([[18.0, 5.0, 0.0], [22.0, -4.0, -0.3], [27.0, 1.5, 0.3]])
     lid = np.vstack([world - [4.0 * k, 1.5 * (-1) ** k, 0.0] for k in range(5)])
     r, a = measure(T_true, lid, rng, sd=(0.01, 0.01))
+    r = r - 0.05  # the radar sees the reflectors' near faces: a range bias
     pairs = Pairs(lidar_xyz=lid, range_m=r, azimuth_rad=a, sigma_m=np.full((len(r), 2), 0.01),
                   energy_db=np.zeros(len(r)), stop=np.repeat(np.arange(5), 3))
     # z, roll, pitch held at the truth: x, y, yaw come out within a few mm / hundredths of a degree
     v = to_xyz_rpy(T_true)
     start = from_xyz_rpy(*to_xyz_rpy(T_nom)[:2], v[2], v[3], v[4], to_xyz_rpy(T_nom)[5])
-    est = solve_planar(pairs, start)
+    est, bias = solve_planar(pairs, start)
     d = to_xyz_rpy(est) - v
-    assert np.abs(d[:2]).max() < 0.01 and abs(np.degrees(d[5])) < 0.05
-    assert np.abs(residuals_m(est, pairs)).max() < 0.04
+    assert np.abs(d[:2]).max() < 0.01 and abs(np.degrees(d[5])) < 0.05 and abs(bias + 0.05) < 0.01
+    assert np.abs(residuals_m(est, pairs, bias)).max() < 0.04
+    no_bias, _ = solve_planar(pairs, start, range_bias=False)  # ignoring the bias costs centimetres in x
+    assert abs(to_xyz_rpy(no_bias)[0] - v[0]) > 0.02
     cf = closed_form(pairs, T_nom)  # the closed form gets yaw from the nominal's 2.5 deg to well below 1 deg
     assert abs(np.degrees(to_xyz_rpy(cf)[5] - v[5])) < 0.5
 
@@ -260,3 +263,52 @@ def test_mounting_error_only_where_configured():
     assert 0.02 < np.abs(errs[:, :3]).mean() < 0.06  # several cm
     assert 1.5 < np.degrees(np.abs(errs[:, 5])).mean() < 4.0 and np.degrees(np.abs(errs[:, 3:5])).mean() < 1.5
     assert not np.array_equal(errs[0], errs[1])
+
+
+# ------------------------------------------------------------------ end to end on a tiny twin
+
+
+@pytest.fixture(scope="module")
+def tiny_calib(tmp_path_factory) -> Path:
+    """The calib preset cut to three short stops (about 5 radar scans each) at 3 m/s between them."""
+    from ross.sim import generate
+
+    out = tmp_path_factory.mktemp("calib_twin")
+    generate(out, preset="calib", seed=3, overrides=[
+        "trajectory.stops=[[0.0,0.0],[3.0,1.0],[6.0,-1.0]]", "trajectory.dwell_s=1.3", "trajectory.speed_min_mps=3.0",
+        "sequences.radar_scans=[27]", "world.margin_m=30.0", "progress=false", "workers=1"])
+    return out
+
+
+def test_ross_calib_end_to_end_and_a_moving_stop_is_skipped(tiny_calib, tmp_path, capsys):
+    from ross.cli import main
+    from ross.sensors.sequence_folder import SequenceFolder, read_calib
+
+    seq = SequenceFolder(tiny_calib / "seq_00")
+    out = tmp_path / "calib.yaml"
+    assert main(["calib", f"raw_dir={tiny_calib}", f"out={out}", "progress=false", "energy_model=null"]) == 0
+    text = capsys.readouterr().out
+    assert "estimate" in text and "residuals per target" in text
+    est, nom, true = read_calib(out).T_radar_lidar, seq.calib.T_radar_lidar, seq.truth_calib.T_radar_lidar
+    e_est, e_nom = (np.degrees(abs(to_xyz_rpy(invert(true) @ T)[5])) for T in (est, nom))
+    assert e_nom > 0.5 and e_est < 0.5 * e_nom  # the mounting error's yaw is mostly removed
+    assert np.linalg.norm((est - true)[:2, 3]) < np.linalg.norm((nom - true)[:2, 3])
+    assert (tmp_path / "calib_projection.png").stat().st_size > 1000
+    # a given stop window spanning a drive is skipped with a message; the first stop still calibrates
+    t0 = int(seq.lidar_stamps_us[0])
+    windows = f"stops=[[{t0},{t0 + 1_000_000}],[{t0 + 1_000_000},{t0 + 3_000_000}]]"
+    assert main(["calib", f"raw_dir={tiny_calib}", f"out={tmp_path / 'c2.yaml'}", "progress=false",
+                 "energy_model=null", "figure=false", windows]) == 0
+    import yaml
+
+    notes = yaml.safe_load((tmp_path / "c2.yaml").read_text())["calibration"]["notes"]
+    assert any(n.startswith("stop 1") and "skipped" in n and "moved" in n for n in notes)
+    assert "note: stop 1" in capsys.readouterr().out
+
+
+def test_ross_calib_bad_raw_dir_is_one_line(tmp_path, capsys):
+    from ross.cli import main
+
+    assert main(["calib", f"raw_dir={tmp_path / 'nope'}", f"out={tmp_path / 'c.yaml'}"]) == 2
+    err = capsys.readouterr().err
+    assert "raw_dir=" in err and "not found" in err and len(err.strip().splitlines()) == 1

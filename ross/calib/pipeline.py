@@ -35,6 +35,7 @@ class CalibResult:
     stops: list[StopTargets]
     notes: list[str] = field(default_factory=list)
     refined: bool = False
+    range_bias_m: float = 0.0
 
 
 def _stop_windows(seq: SequenceFolder, cfg: Any, det: LidarDetector, notes: list[str],
@@ -145,13 +146,22 @@ def calibrate(seq: SequenceFolder, cfg: Any, progress: Callable[[str, int, int],
     stops, notes = collect_stops(seq, cfg, progress)
     pairs = match_all(stops, T0, cfg, notes)
     T_cf = closed_form(pairs, T0)
-    T_pl = solve_planar(pairs, T_cf, floor_m=float(cfg.solve.floor_m))
+    return solve(stops, notes, pairs, T0, cfg, energy_model)
+
+
+def solve(stops: list[StopTargets], notes: list[str], pairs: Pairs, T0: np.ndarray, cfg: Any,
+          energy_model: Any = None) -> CalibResult:
+    """Closed form, planar solve, and (with an energy model) z/roll/pitch refinement + planar re-solve."""
+    floor, rb = float(cfg.solve.floor_m), bool(cfg.solve.range_bias)
+    T_cf = closed_form(pairs, T0)
+    T_pl, bias = solve_planar(pairs, T_cf, floor_m=floor, range_bias=rb)
     T_fin, refined = T_pl, False
     if energy_model is not None:
         from ross.calib.refine import refine_extrinsic
 
-        T_fin = refine_extrinsic(pairs, T_pl, energy_model, cfg.refine)
-        T_fin = solve_planar(pairs, T_fin, floor_m=float(cfg.solve.floor_m))
+        T_fin = refine_extrinsic(pairs, T_pl, energy_model, cfg.refine, T_prior=T0)
+        T_fin, bias = solve_planar(pairs, T_fin, floor_m=floor, range_bias=rb)
         refined = True
     return CalibResult(T_nominal=T0, T_closed_form=T_cf, T_planar=T_pl, T_final=T_fin, pairs=pairs,
-                       residuals_m=residuals_m(T_fin, pairs), stops=stops, notes=notes, refined=refined)
+                       residuals_m=residuals_m(T_fin, pairs, bias), stops=stops, notes=notes, refined=refined,
+                       range_bias_m=bias)

@@ -6,8 +6,8 @@ The radar is a 2-D sensor: it measures each target's *slant* range ``r = |p|`` a
 1. closed form: a weighted Kabsch/Umeyama fit (rotation + translation, no scale) of the
    LIDAR centres onto radar points whose height is taken from the nominal extrinsic and
    whose horizontal distance is ``sqrt(r² - z²)``;
-2. nonlinear least squares of the range and azimuth residuals (Gauss-Newton/LM, scipy) for
-   the well-observed parameters ``x, y, yaw``, with ``z, roll, pitch`` held where they are —
+2. nonlinear least squares of the range and azimuth residuals (robust, scipy) for the
+   well-observed parameters ``x, y, yaw`` and the radar's range bias, with ``z, roll, pitch`` held where they are —
    those the geometry barely sees; :mod:`ross.calib.refine` estimates them from return energy.
 
 Parameters are ``(x, y, z, roll, pitch, yaw)`` of :func:`ross.geometry.from_xyz_rpy`.
@@ -66,29 +66,33 @@ def closed_form(pairs: Pairs, T_nominal: np.ndarray) -> np.ndarray:
     return kabsch(pairs.lidar_xyz, radar_points(pairs, T_nominal), w)
 
 
-def residuals_m(T: np.ndarray, pairs: Pairs) -> np.ndarray:
-    """``(N, 2)`` measured minus predicted (slant range, tangential = range × azimuth) in metres."""
+def residuals_m(T: np.ndarray, pairs: Pairs, range_bias_m: float = 0.0) -> np.ndarray:
+    """``(N, 2)`` measured minus predicted (slant range + ``range_bias_m``, tangential = range ×
+    azimuth) in metres."""
     p = transform_points(T, pairs.lidar_xyz)
     r = np.linalg.norm(p, axis=1)
     da = np.mod(pairs.azimuth_rad - np.arctan2(p[:, 1], p[:, 0]) + np.pi, 2 * np.pi) - np.pi
-    return np.column_stack([pairs.range_m - r, r * da])
+    return np.column_stack([pairs.range_m - r - range_bias_m, r * da])
 
 
 def _sigma(pairs: Pairs, floor_m: float) -> np.ndarray:
     return np.sqrt(np.nan_to_num(pairs.sigma_m, nan=0.1) ** 2 + floor_m**2)
 
 
-def solve_planar(pairs: Pairs, T_init: np.ndarray, *, floor_m: float = 0.02, loss: str = "soft_l1") -> np.ndarray:
-    """``T_init`` with ``x, y, yaw`` re-estimated by robust least squares of the range/azimuth residuals."""
+def solve_planar(pairs: Pairs, T_init: np.ndarray, *, floor_m: float = 0.02, loss: str = "soft_l1",
+                 range_bias: bool = True) -> tuple[np.ndarray, float]:
+    """``T_init`` with ``x, y, yaw`` re-estimated by robust least squares of the range/azimuth
+    residuals, and the radar's range bias (m; the reflector's apparent range minus its centre's:
+    its return comes from the faces the radar sees) when ``range_bias``, else 0."""
     v0 = to_xyz_rpy(T_init)
     sig = _sigma(pairs, floor_m)
 
     def f(q: np.ndarray) -> np.ndarray:
         v = v0.copy()
-        v[[0, 1, 5]] = q
-        return (residuals_m(from_xyz_rpy(*v), pairs) / sig).ravel()
+        v[[0, 1, 5]] = q[:3]
+        return (residuals_m(from_xyz_rpy(*v), pairs, q[3] if range_bias else 0.0) / sig).ravel()
 
-    r = least_squares(f, v0[[0, 1, 5]], loss=loss, f_scale=3.0, x_scale=[0.05, 0.05, 0.005])
+    r = least_squares(f, np.r_[v0[[0, 1, 5]], 0.0], loss=loss, f_scale=3.0, x_scale=[0.05, 0.05, 0.005, 0.05])
     v = v0.copy()
-    v[[0, 1, 5]] = r.x
-    return from_xyz_rpy(*v)
+    v[[0, 1, 5]] = r.x[:3]
+    return from_xyz_rpy(*v), float(r.x[3]) if range_bias else 0.0
