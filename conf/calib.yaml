@@ -6,10 +6,10 @@ out: ???               # the calib.yaml written: the input's keys with the estim
 figure: null           # null = <out stem>_projection.png beside out; false = no picture
 progress: true
 stops: null            # null = found from the LIDAR; or [[t0_us, t1_us], ...]
-static_tol_m: 0.06     # a sweep is static when its targets moved less than this since the last
+static_tol_m: 0.04     # a sweep is static when its targets' distances changed (median) less than this
 min_stop_s: 1.5        # shortest stop (s)
 max_drift_m: 0.03      # a stop whose targets drift more than this (first to last third) is skipped
-energy_model: builtin  # learned radar energy model for z/roll/pitch: builtin | null (off) | PATH.json
+energy_model: null     # PATH.json of a fitted radar energy MLP to refine z/roll/pitch (bench_calib.py --save-model); null = off (it did not help on the twin: benchmarks/README.md)
 lidar:
   half_size_m: 0.25    # octahedron |x|+|y|+|z| = a (vertex up)
   min_intensity: 120.0

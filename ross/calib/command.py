@@ -34,7 +34,7 @@ def summary(res, seq_name: str, out: Path, truth=None) -> str:
     from ross.calib.output import xyz_rpy_dict
 
     nom, est = xyz_rpy_dict(res.T_nominal), xyz_rpy_dict(res.T_final)
-    lines = [f"ross calib: {seq_name}: {len(set(res.pairs.stop.tolist()))} stops used of {len(res.stops)}, "
+    lines = [f"ross calib: {seq_name}: {len(set(res.pairs.stop.tolist()))} stops used ({len(res.notes)} skipped), "
              f"{len(res.pairs)} target pairs; z/roll/pitch {'refined from return energy' if res.refined else 'kept nominal'}",
              f"  {'':10}{'x m':>9}{'y m':>9}{'z m':>9}{'roll°':>8}{'pitch°':>8}{'yaw°':>8}"]
 

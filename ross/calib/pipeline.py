@@ -152,7 +152,9 @@ def calibrate(seq: SequenceFolder, cfg: Any, progress: Callable[[str, int, int],
 def solve(stops: list[StopTargets], notes: list[str], pairs: Pairs, T0: np.ndarray, cfg: Any,
           energy_model: Any = None) -> CalibResult:
     """Closed form, planar solve, and (with an energy model) z/roll/pitch refinement + planar re-solve."""
-    floor, rb = float(cfg.solve.floor_m), bool(cfg.solve.range_bias)
+    # the range bias trades against x: estimate it only with several stops' worth of targets
+    floor = float(cfg.solve.floor_m)
+    rb = bool(cfg.solve.range_bias) and len(set(pairs.stop.tolist())) >= 2 and len(pairs) >= 6
     T_cf = closed_form(pairs, T0)
     T_pl, bias = solve_planar(pairs, T_cf, floor_m=floor, range_bias=rb)
     T_fin, refined = T_pl, False

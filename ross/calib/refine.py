@@ -25,9 +25,6 @@ from ross.errors import RossDataError
 from ross.fileio import write_text
 from ross.geometry import from_xyz_rpy, to_xyz_rpy, transform_points
 
-BUILTIN = Path(__file__).with_name("energy_twin.json")
-
-
 def target_features(T_radar_lidar: np.ndarray, lidar_xyz: np.ndarray) -> np.ndarray:
     """``(N, 2)`` elevation (deg) and range (m) of LIDAR centres ``(N, 3)`` in the radar frame."""
     p = transform_points(T_radar_lidar, lidar_xyz)
@@ -111,10 +108,11 @@ def fit_energy_model(features: np.ndarray, energy_db: np.ndarray, *, hidden: tup
 
 
 def load_energy_model(spec: Any) -> EnergyModel | None:
-    """``builtin`` (the twin's model shipped with ROSS), a JSON path, or None / ``null`` (off)."""
+    """The model saved at the JSON path ``spec`` (``benchmarks/bench_calib.py --save-model``), or
+    None when ``spec`` is None / ``null`` (refinement off)."""
     if spec is None or str(spec).lower() in ("null", "none", "false", "off"):
         return None
-    return EnergyModel.load(BUILTIN if str(spec) == "builtin" else spec)
+    return EnergyModel.load(spec)
 
 
 def refine_extrinsic(pairs: Pairs, T_start: np.ndarray, model: EnergyModel, cfg: Any,

@@ -3,8 +3,8 @@
 A stop is a time window in which the vehicle stands still. It is found from the LIDAR
 (no IMU and no extrinsic needed): each sweep's bright elevated clusters
 (:func:`ross.calib.lidar_targets.segment`) give a few centroids; a sweep is static when at least
-two centroids match one of the previous sweep and none of those moved more than ``static_tol_m``, and a run of static sweeps
-lasting ``min_stop_s`` is a stop. A stop (found or given) whose centroids drift more than
+two centroids match one of the previous sweep and their median move is below ``static_tol_m``, and a run of static sweeps
+(gaps of one or two sweeps closed) lasting ``min_stop_s`` is a stop. A stop (found or given) whose centroids drift more than
 ``max_drift_m`` from its first to its last third of sweeps is skipped with a message (the vehicle crept).
 
 Per stop, the LIDAR target centres come from all its sweeps together (static, so they add up);
@@ -15,6 +15,7 @@ least ``min_scan_fraction`` of the scans is a target: its position is the mean o
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,13 +60,20 @@ def sweep_centroids(points: np.ndarray, det: LidarDetector) -> np.ndarray:
 
 
 def _matches(a: np.ndarray, b: np.ndarray, same_m: float = 0.3) -> float:
-    """Largest move (m) of the centroids of ``a`` matched to ``b`` (nearest within ``same_m``);
-    inf when fewer than two match."""
+    """Median change (m) of the sensor distance of the centroids of ``a`` matched to ``b`` (nearest
+    within ``same_m``); inf when fewer than two match.
+
+    Distances, because a sweep samples a reflector at other columns than the last one did, so
+    its centroid jitters sideways by up to a column's width (~0.1 m at 20 m) while its distance
+    stays within centimetres; the median, so one cluster gaining or losing points does not
+    break a stop."""
     if len(a) == 0 or len(b) == 0:
         return np.inf
-    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2).min(axis=1)
-    hit = d < same_m
-    return float(d[hit].max()) if hit.sum() >= 2 else np.inf
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
+    j = d.argmin(axis=1)
+    hit = d[np.arange(len(a)), j] < same_m
+    dr = np.abs(np.linalg.norm(a, axis=1) - np.linalg.norm(b[j], axis=1))[hit]
+    return float(np.median(dr)) if hit.sum() >= 2 else np.inf
 
 
 def find_stops(stamps_us: np.ndarray, centroids: list[np.ndarray], *, static_tol_m: float,
@@ -73,6 +81,9 @@ def find_stops(stamps_us: np.ndarray, centroids: list[np.ndarray], *, static_tol
     """Windows ``(t0_us, t1_us)`` (first and last sweep start) of runs of static sweeps."""
     static = np.array([False] + [_matches(centroids[i], centroids[i - 1]) <= static_tol_m
                                  for i in range(1, len(centroids))])
+    # a one- or two-sweep gap inside a stand is segmentation noise, not a drive (a drive at 1 m/s
+    # moves 0.1 m per sweep for seconds): close it; slow creep is caught by :func:`drift`
+    static = ndimage.binary_closing(np.r_[static, False], structure=np.ones(3, bool))[:-1] | static
     stops, i = [], 0
     while i < len(static):
         if not static[i]:
@@ -88,18 +99,26 @@ def find_stops(stamps_us: np.ndarray, centroids: list[np.ndarray], *, static_tol
     return stops
 
 
-def drift(centroids: list[np.ndarray]) -> float:
-    """How far (m) the targets moved during a stop: the largest move of a target's mean position
-    over the first third of the sweeps to that over the last third (inf if they cannot be followed)."""
+def drift(centroids: list[np.ndarray], same_m: float = 0.3) -> float:
+    """How far (m) the targets moved during a stop: the largest change of a target's mean sensor
+    distance from the first third of the sweeps to the last third (inf if none can be followed).
+    A target missing from a sweep (within ``same_m`` of the first sweep's) is left out there."""
     c = [x for x in centroids if len(x)]
     if len(c) < 3:
         return np.inf
     ref = c[0]
-    track = np.stack([x[np.linalg.norm(ref[:, None, :] - x[None, :, :], axis=2).argmin(axis=1)] for x in c])
-    if np.linalg.norm(track - ref[None], axis=2).max() > 1.0:
-        return np.inf
+    dist = np.full((len(c), len(ref)), np.nan)
+    for i, x in enumerate(c):  # one iteration per sweep (tens), vectorised over targets
+        d = np.linalg.norm(ref[:, None, :] - x[None, :, :], axis=2)
+        j = d.argmin(axis=1)
+        ok = d[np.arange(len(ref)), j] < same_m
+        dist[i, ok] = np.linalg.norm(x[j[ok]], axis=1)  # sensor distances (see _matches)
     k = max(1, len(c) // 3)
-    return float(np.linalg.norm(track[:k].mean(axis=0) - track[-k:].mean(axis=0), axis=1).max())
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a target absent from a whole third
+        move = np.abs(np.nanmean(dist[:k], axis=0) - np.nanmean(dist[-k:], axis=0))
+    move = move[np.isfinite(move)]
+    return float(move.max()) if len(move) >= 2 else np.inf
 
 
 def lidar_stop_targets(points: np.ndarray, det: LidarDetector) -> tuple[np.ndarray, np.ndarray]:
