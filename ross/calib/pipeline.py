@@ -16,7 +16,8 @@ from ross.calib.lidar_targets import LidarDetector
 from ross.calib.match import check_layout, match_stop
 from ross.calib.radar_targets import RadarDetector, detect_peaks
 from ross.calib.solve import Pairs, closed_form, residuals_m, solve_planar
-from ross.calib.stops import StopTargets, drift, find_stops, lidar_stop_targets, radar_stop_targets, sweep_centroids
+from ross.calib.stops import (StopTargets, drift, find_stops, lidar_stop_targets, radar_stop_targets,
+                              sweep_centroids, trim)
 from ross.errors import RossDataError
 from ross.sensors.sequence_folder import SequenceFolder
 
@@ -53,8 +54,13 @@ def _stop_windows(seq: SequenceFolder, cfg: Any, det: LidarDetector, notes: list
         wins = find_stops(stamps, cents, static_tol_m=float(cfg.static_tol_m), min_stop_s=float(cfg.min_stop_s))
     out = []
     for t0, t1 in wins:
-        inside = (stamps >= t0) & (stamps <= t1)
-        out.append((t0, t1, [c for c, k in zip(cents, inside) if k]))
+        idx = np.flatnonzero((stamps >= t0) & (stamps <= t1))
+        if cfg.stops is None and len(idx) >= 3:  # found windows: cut a drive's start / end at the edges
+            keep = idx[trim([cents[i] for i in idx], float(cfg.static_tol_m) / 2)]
+            if len(keep) >= 3 and (stamps[keep[-1]] - stamps[keep[0]]) * 1e-6 >= float(cfg.min_stop_s):
+                idx = keep
+            t0, t1 = int(stamps[idx[0]]), int(stamps[idx[-1]])
+        out.append((t0, t1, [cents[i] for i in idx]))
     return out
 
 
@@ -130,7 +136,7 @@ def match_all(stops: list[StopTargets], T_nominal: np.ndarray, cfg: Any, notes: 
         rows.append((st, ri, li))
     if not rows:
         raise RossDataError("fewer than three reflectors found in both sensors at every stop — "
-                            + "; ".join(found or ["no static stop found"]))
+                            + "; ".join(found + notes or ["no static stop found"]))
     return Pairs(lidar_xyz=np.concatenate([st.lidar_xyz[li] for st, ri, li in rows]),
                  range_m=np.concatenate([st.radar_range_m[ri] for st, ri, li in rows]),
                  azimuth_rad=np.concatenate([st.radar_azimuth_rad[ri] for st, ri, li in rows]),

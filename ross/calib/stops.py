@@ -99,6 +99,41 @@ def find_stops(stamps_us: np.ndarray, centroids: list[np.ndarray], *, static_tol
     return stops
 
 
+def _distances(centroids: list[np.ndarray], same_m: float = 0.3) -> np.ndarray:
+    """``(sweeps, K)`` sensor distance of each of the first sweep's targets (NaN where missing)."""
+    ref = centroids[0]
+    dist = np.full((len(centroids), len(ref)), np.nan)
+    for i, x in enumerate(centroids):  # one iteration per sweep (tens), vectorised over targets
+        if not len(x):
+            continue
+        d = np.linalg.norm(ref[:, None, :] - x[None, :, :], axis=2)
+        j = d.argmin(axis=1)
+        ok = d[np.arange(len(ref)), j] < same_m
+        dist[i, ok] = np.linalg.norm(x[j[ok]], axis=1)
+    return dist
+
+
+def trim(centroids: list[np.ndarray], tol_m: float) -> np.ndarray:
+    """Indices of the longest run of sweeps whose targets' distances are within ``tol_m`` (median
+    over targets) of the window's median distances: cuts the start or end of a drive that a
+    stop window may hold at its edges."""
+    if len(centroids) < 3 or not len(centroids[len(centroids) // 2]):
+        return np.arange(len(centroids))
+    dist = _distances([centroids[len(centroids) // 2], *centroids])[1:]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        dev = np.nanmedian(np.abs(dist - np.nanmedian(dist, axis=0)), axis=1)
+    ok = np.nan_to_num(dev, nan=np.inf) <= tol_m
+    best, start = (0, 0), None
+    for i, v in enumerate(np.r_[ok, False]):  # one pass over the sweeps
+        if v and start is None:
+            start = i
+        elif not v and start is not None:
+            best = max(best, (i - start, start))
+            start = None
+    return np.arange(best[1], best[1] + best[0])
+
+
 def drift(centroids: list[np.ndarray], same_m: float = 0.3) -> float:
     """How far (m) the targets moved during a stop: the largest change of a target's mean sensor
     distance from the first third of the sweeps to the last third (inf if none can be followed).
@@ -106,13 +141,7 @@ def drift(centroids: list[np.ndarray], same_m: float = 0.3) -> float:
     c = [x for x in centroids if len(x)]
     if len(c) < 3:
         return np.inf
-    ref = c[0]
-    dist = np.full((len(c), len(ref)), np.nan)
-    for i, x in enumerate(c):  # one iteration per sweep (tens), vectorised over targets
-        d = np.linalg.norm(ref[:, None, :] - x[None, :, :], axis=2)
-        j = d.argmin(axis=1)
-        ok = d[np.arange(len(ref)), j] < same_m
-        dist[i, ok] = np.linalg.norm(x[j[ok]], axis=1)  # sensor distances (see _matches)
+    dist = _distances(c, same_m)
     k = max(1, len(c) // 3)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a target absent from a whole third
