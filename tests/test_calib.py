@@ -312,3 +312,25 @@ def test_ross_calib_bad_raw_dir_is_one_line(tmp_path, capsys):
     assert main(["calib", f"raw_dir={tmp_path / 'nope'}", f"out={tmp_path / 'c.yaml'}"]) == 2
     err = capsys.readouterr().err
     assert "raw_dir=" in err and "not found" in err and len(err.strip().splitlines()) == 1
+
+
+XY_BOUND_M, YAW_BOUND_DEG = 0.028, 0.12  # measured worst over seeds 0-1: 2.49 cm, 0.09 deg
+
+
+@pytest.mark.slow
+def test_accuracy_on_the_calib_preset(tmp_path):
+    """The bounds measured by benchmarks/bench_calib.py (planar solve, no energy MLP) on seeds 0-1
+    of the `calib` preset: x, y, yaw. z, roll and pitch stay at the nominal's error (not asserted:
+    the method does not estimate them without the energy model)."""
+    from ross.calib.pipeline import calibrate
+    from ross.config import compose
+    from ross.sensors.sequence_folder import SequenceFolder
+    from ross.sim import generate
+
+    cfg = compose("calib", ["raw_dir=x", "out=y"])
+    for seed in (0, 1):
+        seq = SequenceFolder(generate(tmp_path / f"s{seed}", preset="calib", seed=seed,
+                                      overrides=["progress=false"])[0])
+        res = calibrate(seq, cfg)
+        d = to_xyz_rpy(res.T_final) - to_xyz_rpy(seq.truth_calib.T_radar_lidar)
+        assert np.abs(d[:2]).max() < XY_BOUND_M and abs(np.degrees(d[5])) < YAW_BOUND_DEG
