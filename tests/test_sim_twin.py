@@ -348,3 +348,16 @@ def test_lidar_enters_vegetation(tmp_path):
         assert len(q) > 100
         depth_ratio[free_path] = np.median(q)
     assert abs(depth_ratio[0.0] - 1.0) < 0.03 and depth_ratio[0.6] < 0.95
+
+
+def test_twin_radar_looks_like_a_navtech_scan(tmp_path):
+    """Polar statistics of a few `study` scans (the trail world) fall in the real samples' band:
+    heavy-tailed strong returns, a clutter and noise floor, the real sensor's azimuth/range spread.
+    Catches an incoherent or smoothed radar image (the VERSION 1 twin: skewness 0.15, kurtosis 1.75)."""
+    from ross.analysis.radar_stats import mean_statistics, outside_band
+
+    out = generate(tmp_path / "s", preset="study", seed=0,
+                   overrides=["sequences.radar_scans=[3]", "sequences.train=1", "world.margin_m=40", "progress=false"])
+    seq = SequenceFolder(out[0])
+    stats = mean_statistics(seq.read_radar(int(t)).power for t in seq.radar_stamps_us)
+    assert outside_band(stats) == [], stats
