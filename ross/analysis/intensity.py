@@ -24,8 +24,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ross.analysis.plots import save_png
 from ross.analysis.splitdata import NUM_POWER, class_histograms
-from ross.fileio import atomic_path
 from ross.taxonomy import BUSHES, GROUND, OBSTACLES, build_remap
 
 PARTS: dict[str, tuple[str, ...]] = {"ground": GROUND, "bushes": BUSHES, "obstacles": OBSTACLES}
@@ -169,9 +169,4 @@ def intensity_figure(panels: Mapping[str, np.ndarray], bins: int = DEFAULT_BINS,
 def plot_intensity(panels: Mapping[str, np.ndarray], path: str | Path, bins: int = DEFAULT_BINS,
                    title: str | None = None) -> Path:
     """Write :func:`intensity_figure` as a PNG to ``path`` (atomically); returns the path."""
-    fig = intensity_figure(panels, bins, title)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    return path
+    return save_png(intensity_figure(panels, bins, title), path)

@@ -1,9 +1,10 @@
-"""The row-normalised confusion-matrix figure of the ROSS paper (Fig. 6 style), as a PNG."""
+"""The row-normalised confusion-matrix figures of the ROSS paper (Fig. 6), and writing a figure as a PNG."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -20,32 +21,43 @@ def row_normalise(confusion: np.ndarray) -> np.ndarray:
     return np.divide(m, rows, out=np.zeros_like(m), where=rows > 0)
 
 
-def plot_confusion(confusion: np.ndarray, class_names: Sequence[str], path: str | Path,
-                   title: str | None = None) -> Path:
-    """Write the row-normalised matrix (true rows, predicted columns, % in each cell) to ``path``."""
-    norm = row_normalise(confusion)
-    k = len(class_names)
-    fig = Figure(figsize=(1.4 * k + 2.2, 1.2 * k + 1.6), dpi=120)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    im = ax.imshow(norm, cmap="Blues", vmin=0.0, vmax=1.0)
-    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
-    ax.set_xticks(range(k), labels=list(class_names), rotation=30, ha="right")
-    ax.set_yticks(range(k), labels=list(class_names))
-    ax.set_xlabel("predicted")
-    ax.set_ylabel("true")
-    for i in range(k):
-        for j in range(k):
-            ax.text(j, i, f"{100 * norm[i, j]:.1f}", ha="center", va="center",
-                    color="white" if norm[i, j] > 0.5 else "black")
-    if title:
-        ax.set_title(title)
-    fig.tight_layout()
+def save_png(fig: Figure, path: str | Path) -> Path:
+    """Write ``fig`` as a PNG to ``path`` atomically (parent folders created); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     return path
+
+
+def draw_confusion(ax, norm: np.ndarray, class_names: Sequence[str], rotation: int = 30) -> Any:
+    """A row-normalised matrix on ``ax``: true rows, predicted columns, % in each cell."""
+    k = len(class_names)
+    im = ax.imshow(norm, cmap="Blues", vmin=0.0, vmax=1.0)
+    ax.set_xticks(range(k), labels=list(class_names), rotation=rotation, ha="right")
+    ax.set_yticks(range(k), labels=list(class_names))
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    for i in range(k):
+        for j in range(k):
+            ax.text(j, i, f"{100 * norm[i, j]:.1f}%", ha="center", va="center",
+                    color="white" if norm[i, j] > 0.5 else "black")
+    return im
+
+
+def plot_confusion(confusion: np.ndarray, class_names: Sequence[str], path: str | Path,
+                   title: str | None = None) -> Path:
+    """Write the row-normalised matrix (true rows, predicted columns, % in each cell) to ``path``."""
+    k = len(class_names)
+    fig = Figure(figsize=(1.4 * k + 2.2, 1.2 * k + 1.6), dpi=120)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    im = draw_confusion(ax, row_normalise(confusion), class_names)
+    fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return save_png(fig, path)
 
 
 #: the paper's Fig. 6 layout: ch1 configurations on the top row, ch3 on the bottom
@@ -70,18 +82,8 @@ def confusion_grid_figure(docs: Sequence[dict]) -> Figure:
                 ax.set_xticks([])
                 ax.set_yticks([])
                 continue
-            classes = list(doc["classes"])
             norm = row_normalise(np.asarray(doc["confusion_matrix"], dtype=np.float64))
-            k = len(classes)
-            ax.imshow(norm, cmap="Blues", vmin=0.0, vmax=1.0)
-            ax.set_xticks(range(k), labels=classes, rotation=20, ha="right")
-            ax.set_yticks(range(k), labels=classes)
-            ax.set_xlabel("predicted")
-            ax.set_ylabel("true")
-            for i in range(k):
-                for j in range(k):
-                    ax.text(j, i, f"{100 * norm[i, j]:.1f}%", ha="center", va="center",
-                            color="white" if norm[i, j] > 0.5 else "black")
+            draw_confusion(ax, norm, list(doc["classes"]), rotation=20)
             ax.set_title(row_label(name))
     fig.tight_layout()
     return fig
@@ -89,9 +91,4 @@ def confusion_grid_figure(docs: Sequence[dict]) -> Figure:
 
 def plot_confusion_grid(docs: Sequence[dict], path: str | Path) -> Path:
     """Write :func:`confusion_grid_figure` of ``docs`` as a PNG to ``path`` (atomically)."""
-    fig = confusion_grid_figure(docs)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    return path
+    return save_png(confusion_grid_figure(docs), path)

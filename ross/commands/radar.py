@@ -151,7 +151,7 @@ def compare(inputs: list[str], out: str | Path, resolution_m: float, size_px: in
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from ross.fileio import atomic_path
+    from ross.analysis.plots import save_png  # matplotlib only when drawing
 
     if resolution_m <= 0 or size_px <= 0:
         raise RossDataError(f"--resolution-m and --size-px must be positive, got {resolution_m}, {size_px}")
@@ -172,11 +172,7 @@ def compare(inputs: list[str], out: str | Path, resolution_m: float, size_px: in
         ax.set_xlabel("y (m, left)")
         ax.set_ylabel("x (m, forward)")
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png")
-    return out
+    return save_png(fig, out)
 
 
 def main(argv: list[str]) -> int:
