@@ -3,7 +3,7 @@
 figures and ``experiments/paper/README.md``.
 
     python experiments/paper/run.py [--preset study] [--seeds 0 1 2] [--recipe study_cpu]
-        [--out outputs/paper] [--data-dir DIR] [--dry-run] [--report-only] [-- hydra overrides]
+        [--out outputs/paper] [--data-dir DIR] [--dry-run] [--report-only] [--note TEXT] [-- hydra overrides]
 
 Hydra overrides after ``--`` go to every training (``-- trainer.max_steps=2``). Steps whose
 output exists are skipped; see :mod:`ross.analysis.study` (steps) and
@@ -22,6 +22,7 @@ from pathlib import Path
 
 from ross.analysis import study as st
 from ross.analysis import study_report as sr
+from ross.analysis.plots import plot_confusion_grid
 from ross.errors import RossError
 from ross.fileio import write_text
 
@@ -39,6 +40,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, st.StudySettings]:
     p.add_argument("--split", default="val", help="split the baselines are evaluated on")
     p.add_argument("--dry-run", action="store_true", help="list every step and exit")
     p.add_argument("--report-only", action="store_true", help="run nothing: figures and README from what exists")
+    p.add_argument("--note", action="append", default=[],
+                   help="a sentence for the README's notes, e.g. what the step records cannot know (repeatable)")
     p.add_argument("overrides", nargs="*", help="Hydra overrides for every training (after --)")
     args = p.parse_args(argv)
     recipe = None if args.recipe in ("", "none", "null") else args.recipe
@@ -71,25 +74,21 @@ def run_steps(steps: list[st.Step], available: set[str]) -> list[str]:
     return failures
 
 
-def write_outputs(settings: st.StudySettings, steps: list[st.Step], invocation: str) -> Path:
+def write_outputs(settings: st.StudySettings, steps: list[st.Step], invocation: str,
+                  notes: list[str] | None = None) -> Path:
     """Figures beside the README, results.csv/json of every run, then the README."""
     out = st.absolute(settings.readme_dir)
     out.mkdir(parents=True, exist_ok=True)
     study = sr.collect_study(st.absolute(settings.out_dir))
-    figures, notes = [], []
+    figures, notes = [], list(notes or [])
     intensity_png = st.intensity_dir(settings) / "intensity.png"
     if intensity_png.is_file():
         shutil.copyfile(intensity_png, out / "fig5_intensity.png")
         figures.append("fig5_intensity.png")
     docs = sr.pooled_docs(study)
     if docs:
-        try:
-            from ross.analysis.plots import plot_confusion_grid
-        except ImportError:
-            notes.append("Fig. 6 not drawn: ross.analysis.plots.plot_confusion_grid is not installed")
-        else:
-            plot_confusion_grid(docs, out / "fig6_confusion.png")
-            figures.append("fig6_confusion.png")
+        plot_confusion_grid(docs, out / "fig6_confusion.png")
+        figures.append("fig6_confusion.png")
     rows = sr.run_rows(study)
     if rows:
         write_text(out / "results.csv", sr.to_csv(rows))
@@ -117,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
             st.check_settings(settings)
             st.check_study_folder(settings)
             failures = run_steps(steps, available)
-        readme = write_outputs(settings, steps, invocation)
+        readme = write_outputs(settings, steps, invocation, args.note)
     except RossError as e:
         print(f"run.py: error: {e}", file=sys.stderr)
         return 2
