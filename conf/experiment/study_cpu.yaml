@@ -1,6 +1,7 @@
 # @package _global_
 # The CPU recipe on the twin's `study` preset (experiments/paper): one configuration and seed in
-# about 8 minutes on 2 cores. Choose the configuration with input=ch1|ch3 classes=cls3|cls2_1|cls2_2:
+# 3.5 (ch1) to 4.5 (ch3) minutes on 2 cores, evaluation included (measured 2026-12-16).
+# Choose the configuration with input=ch1|ch3 classes=cls3|cls2_1|cls2_2:
 #   python train.py experiment=study_cpu input=ch3 classes=cls3 seed=1
 # The defaults already are the CPU recipe (compact DeepLabv3 at output stride 4, AdamW 2e-3 with
 # cosine decay, sqrt class weights, batch 8, rotation + flip augmentation); this file sets the data
