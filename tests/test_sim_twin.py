@@ -254,10 +254,12 @@ def test_replay_real_warthog_trajectory(tmp_path, realdata):
 
 
 def test_calib_scene_reflectors_stand_out(tmp_path):
-    out = generate(tmp_path / "c", preset="calib", seed=0,
-                   overrides=["sequences.radar_scans=[2]", "progress=false"])
+    # the scene's physics with the nominal mount: the preset's mounting error tilts the beam away
+    # from the far reflector (measured 33 k instead of 46 k peak power), which ross calib must handle
+    nominal = ["sequences.radar_scans=[2]", "~mounting.error"]
+    out = generate(tmp_path / "c", preset="calib", seed=0, overrides=[*nominal, "progress=false"])
     seq = SequenceFolder(out[0])
-    cfg = load_config(["preset=calib", f"out_dir={tmp_path / 'c'}", "sequences.radar_scans=[2]"])
+    cfg = load_config(["preset=calib", f"out_dir={tmp_path / 'c'}", *nominal])
     world, _, _, _ = build_sequence_world(cfg, 0, 0)
     refl = np.array(cfg.calib_scene.reflectors, dtype=float)
     z = world.terrain.height_at(refl[:, 0], refl[:, 1]) + refl[:, 2]
