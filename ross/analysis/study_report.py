@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ross.analysis.report import PAPER_CLASSES, row_label
-from ross.analysis.study import BASELINES, CLASS_SETS, CONFIGS, RUN_INFO
+from ross.analysis.study import BASELINES, CLASS_SETS, CONFIGS, RUN_INFO, rel
 from ross.fileio import read_yaml
 
 #: Table 1 of the paper (IoU, fractions): DeepLabv3 on its real Warthog data
@@ -487,7 +487,7 @@ def _flat(kind: str, exp: str, seed: int | None, doc: Mapping[str, Any], wall: f
     row: dict[str, Any] = {"kind": kind, "experiment": exp, "seed": seed, "split": doc.get("split")}
     for cls in ("ground", "bushes", "obstacles", "obstacles+bushes", "ground+bushes"):
         row[f"iou_{cls}"] = (doc.get("iou") or {}).get(cls)
-    row.update(miou=doc.get("miou"), macc=doc.get("macc"), aacc=doc.get("aacc"), wall_s=wall, run_dir=str(path))
+    row.update(miou=doc.get("miou"), macc=doc.get("macc"), aacc=doc.get("aacc"), wall_s=wall, run_dir=rel(path))
     return row
 
 
@@ -550,7 +550,7 @@ def data_summary(h5_dir: str | Path, chunk: int = 64) -> dict[str, Any] | None:
     from ross.datasets.labelgen.fidelity import CLS3_GROUPS
 
     remap = build_remap(cls3, CLS3_GROUPS)
-    out: dict[str, Any] = {"h5_dir": str(h5_dir), "splits": {}}
+    out: dict[str, Any] = {"h5_dir": rel(h5_dir), "splits": {}}
     for split, names in (read_yaml(h5_dir / "splits.yaml") or {}).items():
         counts = np.zeros(len(cls3), dtype=np.int64)
         scans = pixels = valid = 0
