@@ -106,10 +106,9 @@ def test_plan_marks_done_and_killed_runs(tmp_path: Path) -> None:
     assert steps["ch1cls3 seed0"].done and not steps["ch1cls3 seed0"].fresh_dir
     assert not steps["ch3cls3 seed0"].done and steps["ch3cls3 seed0"].fresh_dir
     assert steps["cfar_os_cls2_2"].done and not steps["cfar_ca_cls2_2"].done
-    text = st.format_plan(list(steps.values()), available={"sim", "labels", "baseline", "analyze"})
+    text = st.format_plan(list(steps.values()))
     assert "skip (done)" in next(ln for ln in text.splitlines() if "runs/ch1cls3/seed0" in ln)
     assert "restart" in next(ln for ln in text.splitlines() if "runs/ch3cls3/seed0" in ln)
-    assert "no `ross analyze`" in st.format_plan(list(steps.values()), available={"baseline"})
 
 
 def test_recipe_none_and_data_dir(tmp_path: Path) -> None:

@@ -52,15 +52,12 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, st.StudySettings]:
     return args, settings
 
 
-def run_steps(steps: list[st.Step], available: set[str]) -> list[str]:
+def run_steps(steps: list[st.Step]) -> list[str]:
     """Run every command step not done; returns the failures (one line each)."""
     machine = st.machine_info()
     failures = []
     todo = [s for s in steps if s.argv is not None and not s.done]
     for i, step in enumerate(todo, 1):
-        if step.requires and step.requires not in available:
-            print(f"[{i}/{len(todo)}] skip {step.name}: `ross {step.requires}` is not installed", flush=True)
-            continue
         print(f"[{i}/{len(todo)}] {'restart' if step.fresh_dir else 'run'} {step.command()}", flush=True)
         record = st.execute(step, machine)
         ok = record["rc"] == 0 and (step.kind != "train" or (step.out_dir / "results.json").is_file())
@@ -106,16 +103,15 @@ def main(argv: list[str] | None = None) -> int:
     invocation = shlex.join(["python", "experiments/paper/run.py", *argv])
     try:
         steps = st.plan_study(settings)
-        available = st.available_subcommands()
         if args.dry_run:
-            print(st.format_plan(steps, available))
+            print(st.format_plan(steps))
             return 0
         t0 = time.perf_counter()
         failures = []
         if not args.report_only:
             st.check_settings(settings)
             st.check_study_folder(settings)
-            failures = run_steps(steps, available)
+            failures = run_steps(steps)
         readme = write_outputs(settings, steps, invocation, args.note)
     except RossError as e:
         print(f"run.py: error: {e}", file=sys.stderr)

@@ -91,7 +91,6 @@ class Step:
     what: str = ""                         # in-process steps: what is written
     log: Path | None = None                # where the command's stdout+stderr go
     fresh_dir: bool = False                # clear out_dir before running (a killed training)
-    requires: str | None = None            # the ross subcommand it needs (baseline, analyze)
     info: dict[str, Any] = field(default_factory=dict)
 
     def command(self) -> str:
@@ -215,11 +214,10 @@ def plan_study(settings: StudySettings) -> list[Step]:
                     "--split", settings.split]
             if cfar:
                 argv += ["--cfar-kind", cfar]
-            steps.append(Step("baseline", exp, argv, d, done=(d / "results.json").is_file(), log=d / RUN_LOG,
-                              requires="baseline"))
+            steps.append(Step("baseline", exp, argv, d, done=(d / "results.json").is_file(), log=d / RUN_LOG))
     d = intensity_dir(settings)
     steps.append(Step("intensity", "intensity", ["ross", "analyze", "intensity", "--data", rel(h5), "--out", rel(d)],
-                      d, done=(d / "intensity.json").is_file(), log=d / RUN_LOG, requires="analyze"))
+                      d, done=(d / "intensity.json").is_file(), log=d / RUN_LOG))
     for seed in settings.seeds:
         for config in CONFIGS:
             d = run_dir(settings, config, seed)
@@ -240,34 +238,18 @@ def plan_study(settings: StudySettings) -> list[Step]:
     return steps
 
 
-def format_plan(steps: Sequence[Step], available: set[str] | None = None) -> str:
-    """The dry run: one line per step, ``run`` or ``skip (done)``, then a count.
-
-    With ``available`` (the installed ``ross`` subcommands) a step whose subcommand is missing
-    says so; the runner skips such steps.
-    """
+def format_plan(steps: Sequence[Step]) -> str:
+    """The dry run: one line per step, ``run`` or ``skip (done)``, then a count."""
     lines = []
     for i, s in enumerate(steps, 1):
         state = "skip (done)" if s.done else ("restart" if s.fresh_dir else "run")
         if s.kind == "data":
             state = "run (keeps fresh files)"
-        if not s.done and available is not None and s.requires and s.requires not in available:
-            state = f"skip (no `ross {s.requires}` yet)"
         lines.append(f"{i:3d} [{s.kind:<9}] {state:<24} {s.command()}")
-    todo = sum(not s.done and not (available is not None and s.requires and s.requires not in available)
-               for s in steps)
+    todo = sum(not s.done for s in steps)
     counts = ", ".join(f"{sum(s.kind == k for s in steps)} {k}" for k in KINDS)
     lines.append(f"{len(steps)} steps ({counts}): {todo} to run, {len(steps) - todo} skipped")
     return "\n".join(lines)
-
-
-def available_subcommands() -> set[str]:
-    """The ``ross`` subcommands this installation has, module present (``baseline``, ``analyze`` may lack)."""
-    import importlib.util
-
-    from ross.cli import SUBCOMMANDS
-
-    return {name for name, (module, _) in SUBCOMMANDS.items() if importlib.util.find_spec(module) is not None}
 
 
 def check_settings(settings: StudySettings) -> None:
