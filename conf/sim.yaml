@@ -51,6 +51,11 @@ mounting:              # base frame: ground level under the vehicle centre, x fo
   imu_xyz_rpy: [0.0, 0.0, 0.45, 0.0, 0.0, 0.0]
   calib_error_m: 0.01
   calib_error_deg: 0.2
+  error:               # the true radar mount = nominal @ E, E drawn once per seed (one rig per recording)
+    translation_m: [0.04, 0.04, 0.03]   # std devs of a real rig's mounting error: several cm,
+    roll_deg: 1.0                       # about a degree of roll and pitch,
+    pitch_deg: 1.0
+    yaw_deg: 3.0                        # a few degrees of yaw; ~mounting.error = the nominal mount
 lidar:
   model: ouster_os1_128
   beams: 128

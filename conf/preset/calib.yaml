@@ -24,12 +24,3 @@ truth_grid:
   resolution_m: 0.5
 calib_scene:
   reflectors: [[18.0, 5.0, 1.2, 0.25], [22.0, -4.0, 0.9, 0.25], [27.0, 1.5, 1.5, 0.25]]
-mounting:
-  # The true radar mounting differs from the recorded (nominal) one by a real-rig error
-  # (standard deviations per axis): several cm, a few degrees of yaw, about 1 deg roll/pitch.
-  # Only this preset has the key; others can add it with +mounting.error.yaw_deg=3 etc.
-  error:
-    translation_m: [0.04, 0.04, 0.03]
-    roll_deg: 1.0
-    pitch_deg: 1.0
-    yaw_deg: 3.0

@@ -22,7 +22,7 @@ from ross.sim.trajectory import base_poses, plan_random, plan_replay, plan_stops
 from ross.sim.truth import truth_label
 from ross.sim.world import World, build_world
 
-VERSION = 2
+VERSION = 3
 
 
 @dataclass
@@ -55,13 +55,15 @@ def perturb(T: np.ndarray, rng: np.random.Generator, err_m: float, err_deg: floa
     return T @ E
 
 
-def mounting_error(cfg: Any, seed: int, index: int) -> np.ndarray:
+def mounting_error(cfg: Any, seed: int) -> np.ndarray:
     """The radar's mounting error ``E`` (4x4, radar frame: true ``T_base_radar = nominal @ E``).
 
     ``cfg`` is the ``mounting`` node; its optional ``error`` node gives per-axis standard
     deviations (``translation_m``: one value or [x, y, z]; ``roll_deg``, ``pitch_deg``, ``yaw_deg``).
-    Drawn from ``default_rng([seed, index, 13])``; the identity when ``error`` is absent or zero,
-    so configurations without it generate the same bytes as before the key existed.
+    One rig per recording: drawn from ``default_rng([seed, 13])``, the same for every sequence
+    of a seed and for every preset with the same error, so a ``calib`` recording of seed s
+    calibrates the rig of every other recording of seed s. The identity when ``error`` is
+    absent or zero.
     """
     err = cfg.get("error") if hasattr(cfg, "get") else None
     if err is None:
@@ -70,7 +72,7 @@ def mounting_error(cfg: Any, seed: int, index: int) -> np.ndarray:
     r_sig = np.array([float(err.get(k, 0.0)) for k in ("roll_deg", "pitch_deg", "yaw_deg")])
     if not (np.any(t_sig) or np.any(r_sig)):
         return np.eye(4)
-    rng = np.random.default_rng([int(seed), index, 13])
+    rng = np.random.default_rng([int(seed), 13])
     t, rpy = rng.normal(0.0, 1.0, 3) * t_sig, np.radians(rng.normal(0.0, 1.0, 3) * r_sig)
     return from_xyz_rpy(*t, *rpy)
 
@@ -120,7 +122,7 @@ def write_sequence(cfg: Any, seed: int, index: int, path: Path, meta: dict[str, 
     """Generate sequence ``index`` into ``path`` (meta.yaml last). ``cfg`` is the ``sim`` node."""
     world, t_us, T_wb, rng = build_sequence_world(cfg, seed, index)
     design = Rig.from_cfg(cfg.mounting)  # the recorded (nominal) mounting
-    rig = Rig(design.T_base_radar @ mounting_error(cfg.mounting, seed, index), design.T_base_lidar,
+    rig = Rig(design.T_base_radar @ mounting_error(cfg.mounting, seed), design.T_base_lidar,
               design.T_base_imu)
     T_wr, T_wl, T_wi = T_wb @ rig.T_base_radar, T_wb @ rig.T_base_lidar, T_wb @ rig.T_base_imu
     lidar = LidarModel.from_cfg(cfg.lidar)
