@@ -251,18 +251,20 @@ def test_radiate_and_4x4_yaml(realdata, tmp_path):
 # ------------------------------------------------------------------ the twin
 
 
-def test_mounting_error_only_where_configured():
-    from ross.sim.generator import fingerprint, load_config
+def test_every_preset_has_a_real_rig_mounting_error_one_per_seed():
+    from ross.sim.generator import load_config
     from ross.sim.sequence import mounting_error
 
-    default = load_config(["preset=default", "out_dir=/tmp/x"])
-    assert "error" not in default.mounting and "error" not in fingerprint(default)["mounting"]
-    assert np.array_equal(mounting_error(default.mounting, 0, 0), np.eye(4))
-    calib = load_config(["preset=calib", "out_dir=/tmp/x"])
-    errs = np.array([to_xyz_rpy(mounting_error(calib.mounting, s, 0)) for s in range(40)])
+    cfgs = {p: load_config([f"preset={p}", "out_dir=/tmp/x"]) for p in ("quick", "default", "study", "paper", "calib")}
+    errs = np.array([to_xyz_rpy(mounting_error(cfgs["default"].mounting, s)) for s in range(40)])
     assert 0.02 < np.abs(errs[:, :3]).mean() < 0.06  # several cm
-    assert 1.5 < np.degrees(np.abs(errs[:, 5])).mean() < 4.0 and np.degrees(np.abs(errs[:, 3:5])).mean() < 1.5
+    assert 1.5 < np.degrees(np.abs(errs[:, 5])).mean() < 4.0 and 0.4 < np.degrees(np.abs(errs[:, 3:5])).mean() < 1.5
     assert not np.array_equal(errs[0], errs[1])
+    # one rig per seed: every preset's recording of seed 5 (and its calibration session) shares it
+    E = [mounting_error(c.mounting, 5) for c in cfgs.values()]
+    assert all(np.array_equal(E[0], e) for e in E[1:])
+    no_error = load_config(["preset=default", "out_dir=/tmp/x", "~mounting.error"])
+    assert np.array_equal(mounting_error(no_error.mounting, 5), np.eye(4))
 
 
 # ------------------------------------------------------------------ end to end on a tiny twin

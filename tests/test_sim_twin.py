@@ -10,11 +10,11 @@ import pytest
 import yaml
 
 from ross.errors import RossError
-from ross.geometry import interpolate_poses, invert
+from ross.geometry import interpolate_poses, invert, to_xyz_rpy
 from ross.sensors.navtech import PolarToCartesian, encode_polar_png, read_polar_png, xy_to_pixel
 from ross.sensors.sequence_folder import SequenceFolder
 from ross.sim.generator import generate, load_config
-from ross.sim.sequence import build_sequence_world
+from ross.sim.sequence import build_sequence_world, mounting_error
 from ross.taxonomy import BUSHES, GROUND, NAME_TO_ID, OBSTACLES, RELLIS_IDS
 
 TINY = ["sequences.radar_scans=[2,2]", "sequences.train=1", "world.margin_m=30", "progress=false"]
@@ -80,11 +80,14 @@ def test_layout_and_round_trips(quick):
         assert t[0] <= scan.azimuth_time_us[0] and t[-1] >= lid.stamp_us + int(lid.time_offset_us.max())
     lab = seq.read_truth_radar_label(scan.stamp_us)
     assert lab.shape == (64, 64) and lab.dtype == np.uint8 and set(np.unique(lab).tolist()) <= set(RELLIS_IDS)
-    # calibration: nominal = truth + a small error; LIDAR above and behind the RADAR
+    # calibration: the true radar mount is the nominal one @ the seed's mounting error E (up to the
+    # recorded calib's own ~1 cm / 0.2 deg); LIDAR above and behind the RADAR
     Tt, Tn = seq.truth_calib.T_radar_lidar, seq.calib.T_radar_lidar
     assert 0.3 <= Tt[2, 3] <= 0.5 and -0.5 <= Tt[0, 3] <= -0.2
-    d = invert(Tt) @ Tn
-    assert 0 < np.linalg.norm(d[:3, 3]) < 0.06 and np.degrees(np.arccos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1, 1))) < 1.2
+    E = mounting_error(load_config(["preset=quick", "out_dir=x"]).mounting, int(seq.meta["seed"]))
+    assert np.degrees(abs(to_xyz_rpy(E)[5])) > 0.3  # a real-rig error, not a ~0.2 deg one
+    d = invert(E @ Tt) @ Tn  # the true T_radar_lidar is inv(E) @ the nominal one
+    assert 0 < np.linalg.norm(d[:3, 3]) < 0.04 and np.degrees(np.arccos(np.clip((np.trace(d[:3, :3]) - 1) / 2, -1, 1))) < 0.6
     # truth poses: T_world_lidar = T_world_radar @ T_radar_lidar at every time
     _, Tr = seq.truth_poses("radar")
     _, Tl = seq.truth_poses("lidar")

@@ -7,7 +7,10 @@ defaults:
 
 root: ${paths.data_dir}/twin/${data.generate.sim.preset}/h5
 generate:
-  source: twin
+  source:
+    kind: twin
+    extrinsics: calibrated   # the rig's calibration session (calib preset, same seed) through `ross calib`;
+                             # nominal = calib.yaml as recorded, truth = truth/calib.yaml, or a calib file
   odometry: truth
   lidar_labels: file
   raw_dir: ${paths.data_dir}/twin/${data.generate.sim.preset}/raw

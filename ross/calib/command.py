@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
@@ -71,6 +72,16 @@ def main(argv: list[str] | None = None) -> int:
     except (HydraException, OmegaConfBaseException) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise RossConfigError(f"ross calib {' '.join(argv)}: {first} (usage: ross calib raw_dir=DIR out=FILE)") from None
+    with _Bar(bool(cfg.progress)) as bar:
+        seq, res, wrote = calibrate_to_file(raw_dir, out, cfg, progress=bar.update)
+    print(summary(res, seq.name, " and ".join(wrote), seq.truth_calib.T_radar_lidar if seq.truth_calib else None))
+    return 0
+
+
+def calibrate_to_file(raw_dir: Path, out: Path, cfg: Any, progress: Callable[[str, int, int], None] | None = None
+                      ) -> tuple[Any, Any, list[str]]:
+    """Calibrate the sequence in ``raw_dir`` (``cfg``: conf/calib.yaml), write ``out`` (and the
+    projection picture unless ``cfg.figure`` is false); ``(sequence, CalibResult, paths written)``."""
     from ross.calib.output import projection_picture, write_calib_yaml
     from ross.calib.pipeline import calibrate
     from ross.calib.refine import load_energy_model
@@ -78,8 +89,7 @@ def main(argv: list[str] | None = None) -> int:
 
     seq = SequenceFolder(find_sequence(raw_dir))
     model = load_energy_model(cfg.energy_model)
-    with _Bar(bool(cfg.progress)) as bar:
-        res = calibrate(seq, cfg, progress=bar.update, energy_model=model)
+    res = calibrate(seq, cfg, progress=progress, energy_model=model)
     method = "reflectors: CFAR + octahedron fit + Kabsch/LM" + (" + energy MLP (z, roll, pitch)" if model else "")
     write_calib_yaml(out, seq, res, method)
     wrote = [str(out)]
@@ -87,8 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         fig = out.with_name(out.stem + "_projection.png") if cfg.figure is None else Path(str(cfg.figure))
         projection_picture(fig, seq, res)
         wrote.append(str(fig))
-    print(summary(res, seq.name, " and ".join(wrote), seq.truth_calib.T_radar_lidar if seq.truth_calib else None))
-    return 0
+    return seq, res, wrote
 
 
 class _Bar:

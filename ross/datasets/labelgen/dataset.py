@@ -231,8 +231,9 @@ def ensure_dataset(cfg: Mapping[str, Any]) -> Path:
 
     ``cfg`` is the data config's ``generate`` node (keys of ``conf/labels.yaml``; groups by name
     or mapping; ``sim: {preset, seed, overrides}`` for the twin). When the source is the twin
-    and ``raw_dir`` is missing or incomplete, ``ross.sim.generate`` makes it first. Returns
-    ``out_dir``.
+    and ``raw_dir`` is missing or incomplete, ``ross.sim.generate`` makes it first; with
+    ``source.extrinsics=calibrated`` the rig's calibration session is made and calibrated too
+    (:mod:`ross.calib.twin_session`). Returns ``out_dir``.
     """
     out_dir, _ = ensure_dataset_resolved(resolve_labels_config(dict(cfg)))
     return out_dir
@@ -250,6 +251,11 @@ def ensure_dataset_resolved(full: Mapping[str, Any]) -> tuple[Path, dict[str, An
 
         generate(raw_dir, preset=str(sim["preset"]), seed=int(sim.get("seed", 0)),
                  overrides=tuple(sim.get("overrides") or ()))
+    src = dict(full.get("source") or {})
+    if twin and src.get("extrinsics") == "calibrated":
+        from ross.calib.twin_session import twin_calibration
+
+        full = dict(full, source=dict(src, extrinsics=str(twin_calibration(raw_dir, sim))))
     return generate_labels(full)
 
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from ross.datasets.h5format import VERSION as H5_VERSION
 from ross.datasets.h5format import SequenceWriter
+from ross.datasets.labelgen.extrinsics import radar_lidar_extrinsic
 from ross.datasets.labelgen.lidar_labels import make_labeller
 from ross.datasets.labelgen.odometry import estimate_trajectory, odometry_files_fingerprint, trajectory_errors
 from ross.datasets.labelgen.projection import ProjectionConfig, label_image, voxels_in_radar_frame
@@ -34,7 +35,6 @@ from ross.datasets.labelgen.timing import Trajectory, radar_trajectory, sweep_sp
 from ross.datasets.labelgen.voxels import VoxelMap, VoxelVote
 from ross.datasets.sources.base import Recording
 from ross.errors import RossConfigError, RossDataError
-from ross.geometry import require_rigid
 from ross.sensors.navtech import PolarScan, grid_coordinates, xy_to_pixel
 
 #: bump when the generated content changes for the same config (part of the config hash)
@@ -48,7 +48,8 @@ def config_hash(cfg: Mapping[str, Any], rec: Recording) -> str:
     fingerprint and calibrations), the odometry's trajectory files, and the versions."""
     relevant = {k: v for k, v in cfg.items() if k not in _UNHASHED}
     calibs = [None if c is None else c.to_dict() for c in (rec.calib, rec.truth_calib)]
-    blob = json.dumps({"cfg": relevant, "rec": rec.fingerprint(), "calib": calibs,
+    used = radar_lidar_extrinsic(rec, cfg.get("source") or {}).round(9).tolist()  # a calibration file's content
+    blob = json.dumps({"cfg": relevant, "rec": rec.fingerprint(), "calib": calibs, "T_radar_lidar": used,
                        "odometry_files": odometry_files_fingerprint(rec, cfg.get("odometry") or {},
                                                                      Path(cfg.get("raw_dir", "."))),
                        "labelgen": LABELGEN_VERSION, "h5": H5_VERSION}, sort_keys=True, default=str)
@@ -155,17 +156,7 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
     report = progress or (lambda stage, n, total: None)
     t = time.perf_counter()
     size_px, res = resolve_grid(cfg, rec)
-    src = cfg.get("source") or {}
-    extrinsics = str(src.get("extrinsics", "nominal"))
-    if extrinsics == "truth":
-        if rec.truth_calib is None:
-            raise RossConfigError(f"sequence {rec.name}: source.extrinsics=truth but the source has no true calibration")
-        T_radar_lidar = rec.truth_calib.T_radar_lidar
-    elif extrinsics == "nominal":
-        T_radar_lidar = rec.calib.T_radar_lidar
-    else:
-        raise RossConfigError(f"source.extrinsics={extrinsics!r}; expected nominal or truth")
-    T_radar_lidar = require_rigid(T_radar_lidar, f"sequence {rec.name}: T_radar_lidar")
+    T_radar_lidar = radar_lidar_extrinsic(rec, cfg.get("source") or {})
     proj = ProjectionConfig.from_config(cfg.get("projection") or {})
     radar_cfg = cfg.get("radar") or {}
     imager = RadarImager(size_px, res, motion_compensation=bool(radar_cfg.get("motion_compensation", False)))
