@@ -41,8 +41,7 @@ match:
 solve:
   floor_m: 0.02        # added to each target's radar standard error (m)
   range_bias: true     # estimate the radar range bias of the reflectors (their return comes from the near faces)
-refine:
-  z_range_m: 0.2       # search ± around the planar solve
-  angle_range_deg: 3.0
-  prior_z_m: 0.1       # Gaussian prior around the nominal
-  prior_deg: 2.0
+refine:                # priors of the energy refinement: the rig's mounting tolerance around the nominal
+  prior_z_m: 0.03
+  prior_deg: 1.0       # roll and pitch
+  prior_gain_db: 1.0   # this radar's gain against the rigs the energy model was fitted on

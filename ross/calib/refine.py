@@ -75,19 +75,16 @@ class EnergyModel:
             raise RossDataError(f"{path}: not a ross energy model ({e})") from None
 
 
-def fit_energy_model(features: np.ndarray, energy_db: np.ndarray, *, hidden: tuple[int, ...] = (16, 16),
-                     steps: int = 3000, lr: float = 0.01, weight_decay: float = 1e-3, seed: int = 0) -> EnergyModel:
-    """Fit the MLP to ``features (N, 2)`` → ``energy_db (N,)`` (full-batch Adam, torch on the CPU)."""
+def _fit_mlp(x: np.ndarray, y: np.ndarray, hidden: tuple[int, ...], steps: int, lr: float, weight_decay: float,
+             seed: int) -> EnergyModel:
     import torch
 
     torch.manual_seed(seed)
-    x = np.asarray(features, float)
-    y = np.asarray(energy_db, float)
     xm, xs = x.mean(axis=0), x.std(axis=0) + 1e-9
     ym, ys = float(y.mean()), float(y.std() + 1e-9)
     X = torch.tensor((x - xm) / xs, dtype=torch.float64)
     Y = torch.tensor((y - ym) / ys, dtype=torch.float64)
-    sizes = [2, *hidden, 1]
+    sizes = [x.shape[1], *hidden, 1]
     layers: list[torch.nn.Module] = []
     for k in range(len(sizes) - 1):
         layers.append(torch.nn.Linear(sizes[k], sizes[k + 1]).double())
@@ -101,9 +98,31 @@ def fit_energy_model(features: np.ndarray, energy_db: np.ndarray, *, hidden: tup
         loss.backward()
         opt.step()
     lin = [m for m in net if isinstance(m, torch.nn.Linear)]
-    model = EnergyModel([m.weight.detach().numpy().T.copy() for m in lin], [m.bias.detach().numpy().copy() for m in lin],
-                        xm, xs, ym, ys, 0.0)
-    model.noise_db = float(np.std(model(x) - y))
+    return EnergyModel([m.weight.detach().numpy().T.copy() for m in lin], [m.bias.detach().numpy().copy() for m in lin],
+                       xm, xs, ym, ys, 0.0)
+
+
+def fit_energy_model(features: np.ndarray, energy_db: np.ndarray, *, hidden: tuple[int, ...] = (16, 16),
+                     steps: int = 3000, lr: float = 0.01, weight_decay: float = 1e-3, folds: int = 5,
+                     seed: int = 0) -> EnergyModel:
+    """Fit the MLP to ``features (N, 2)`` → ``energy_db (N,)`` (full-batch AdamW, torch on the CPU).
+
+    ``noise_db`` is the robust scale (1.4826 × median absolute error) of its ``folds``-fold
+    cross-validated errors — what it misses on targets it did not see, not its training residual;
+    the errors are heavy-tailed (a few targets off by 10+ dB), hence robust — floored at 0.3 dB."""
+    x = np.asarray(features, float)
+    y = np.asarray(energy_db, float)
+    model = _fit_mlp(x, y, hidden, steps, lr, weight_decay, seed)
+    fold = np.random.default_rng(seed).permutation(len(y)) % max(int(folds), 2)
+    err = np.empty_like(y)
+    for k in range(max(int(folds), 2)):
+        held = fold == k
+        if held.all() or not held.any():
+            err[held] = 0.0
+            continue
+        m = _fit_mlp(x[~held], y[~held], hidden, steps, lr, weight_decay, seed)
+        err[held] = m(x[held]) - y[held]
+    model.noise_db = max(1.4826 * float(np.median(np.abs(err))), 0.3)
     return model
 
 
@@ -119,15 +138,15 @@ def refine_extrinsic(pairs: Pairs, T_start: np.ndarray, model: EnergyModel, cfg:
                      T_prior: np.ndarray | None = None) -> np.ndarray:
     """``T_start`` with ``z, roll, pitch`` fitted to the measured energies (``x, y, yaw`` held).
 
-    Minimises ``Σ ((E_i - f(e_i, r_i) - b) / σ)² + prior`` over ``(z, roll, pitch, b)``, with
-    ``σ`` the model's training residual, the prior Gaussian around ``T_prior`` (default
-    ``T_start``) with ``cfg.prior_z_m`` / ``cfg.prior_deg``, and the search bounded by
-    ``cfg.z_range_m`` / ``cfg.angle_range_deg`` around ``T_start``."""
+    Minimises ``Σ ρ((E_i - f(e_i, r_i) - b) / σ) + prior`` over ``(z, roll, pitch, b)``: ``σ`` the
+    model's cross-validated error, ``ρ`` soft-L1, ``b`` the radar's gain offset against the
+    training rigs (prior ``cfg.prior_gain_db``), and Gaussian priors around ``T_prior`` (default
+    ``T_start``: the nominal mount) of the rig's mounting tolerance ``cfg.prior_z_m`` /
+    ``cfg.prior_deg``. Several starts within the tolerance; the lowest cost wins."""
     v0 = to_xyz_rpy(T_start)
     vp = to_xyz_rpy(T_start if T_prior is None else T_prior)
     sig = max(model.noise_db, 0.3)
-    pz, pa = float(cfg.prior_z_m), np.radians(float(cfg.prior_deg))
-    dz, da = float(cfg.z_range_m), np.radians(float(cfg.angle_range_deg))
+    pz, pa, pb = float(cfg.prior_z_m), np.radians(float(cfg.prior_deg)), float(cfg.prior_gain_db)
 
     def full(q: np.ndarray) -> np.ndarray:
         v = v0.copy()
@@ -137,17 +156,14 @@ def refine_extrinsic(pairs: Pairs, T_start: np.ndarray, model: EnergyModel, cfg:
     def f(q: np.ndarray) -> np.ndarray:
         v = full(q)
         pred = model(target_features(from_xyz_rpy(*v), pairs.lidar_xyz))
-        prior = np.array([(v[2] - vp[2]) / pz, (v[3] - vp[3]) / pa, (v[4] - vp[4]) / pa])
+        prior = np.array([(v[2] - vp[2]) / pz, (v[3] - vp[3]) / pa, (v[4] - vp[4]) / pa, q[3] / pb])
         return np.concatenate([(pairs.energy_db - pred - q[3]) / sig, prior])
 
-    b0 = float(np.mean(pairs.energy_db - model(target_features(T_start, pairs.lidar_xyz))))
-    q0 = np.r_[v0[[2, 3, 4]], b0]
-    lo = np.r_[v0[2] - dz, v0[3] - da, v0[4] - da, b0 - 30.0]
-    hi = np.r_[v0[2] + dz, v0[3] + da, v0[4] + da, b0 + 30.0]
+    q0 = np.r_[v0[[2, 3, 4]], 0.0]
+    starts = [q0] + [q0 + np.r_[dz * pz, s * pa, t * pa, 0.0] for dz in (-1, 1) for s in (-1, 1) for t in (-1, 1)]
     best = None
-    for start in (q0, *[q0 + np.r_[0.0, s * da / 2, t * da / 2, 0.0] for s in (-1, 1) for t in (-1, 1)]):
-        r = least_squares(f, np.clip(start, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), loss="soft_l1", f_scale=2.0,
-                          x_scale=[0.02, 0.005, 0.005, 1.0])
+    for start in starts:
+        r = least_squares(f, start, loss="soft_l1", f_scale=2.0, x_scale=[0.02, 0.005, 0.005, 1.0])
         if best is None or r.cost < best.cost:
             best = r
     return from_xyz_rpy(*full(best.x))
