@@ -82,3 +82,11 @@ def test_decreases_as_predictions_improve() -> None:
     good = F.one_hot(target, 3).float()
     values = [float(lovasz_softmax((1 - a) * bad + a * good, target)) for a in (0.0, 0.25, 0.5, 0.75, 1.0)]
     assert all(x > y for x, y in itertools.pairwise(values)) and values[-1] == 0.0
+
+
+def test_present_classes_only_unless_all() -> None:
+    target = torch.tensor([0, 0, 1, 1])
+    pred = torch.tensor([0, 2, 1, 1])  # class 2 is predicted but absent from the target
+    probs = F.one_hot(pred, 3).float()
+    assert lovasz_softmax(probs, target).item() == pytest.approx(_jaccard_loss_hard(pred, target, 3))  # (1/2 + 0) / 2
+    assert lovasz_softmax(probs, target, classes="all").item() == pytest.approx((0.5 + 0.0 + 1.0) / 3)
