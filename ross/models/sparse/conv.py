@@ -21,12 +21,17 @@ from ross.models.sparse.tensor import SparseTensor
 
 def apply_rules(features: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None,
                 rules: RuleBook) -> torch.Tensor:
-    """Output features ``(rules.n_out, C_out)`` = bias + sum over offsets q of
-    ``scatter_add(out_idx[q], features[in_idx[q]] @ weight[q])``; ``weight`` is ``(K, C_in, C_out)``."""
+    """Output features ``(rules.n_out, C_out)`` = bias + scatter-add over all pairs ``p`` of
+    ``features[src[p]] @ weight[offset(p)]``; ``weight`` is ``(K, C_in, C_out)``.
+
+    One gather, one matmul per offset on its slice, one ``index_add`` (a scatter per offset would
+    cost K calls; CPU ``index_add`` has a large per-call cost under thread contention).
+    """
+    gathered = features[rules.src]
+    products = [part @ weight[q] for q, part in enumerate(torch.split(gathered, rules.counts)) if part.shape[0]]
     out = features.new_zeros(rules.n_out, weight.shape[-1])
-    for q, (src, dst) in enumerate(zip(rules.in_idx, rules.out_idx)):
-        if src.numel():
-            out = out.index_add(0, dst, features[src] @ weight[q])
+    if products:
+        out = out.index_add(0, rules.dst, torch.cat(products))
     return out if bias is None else out + bias
 
 

@@ -33,21 +33,38 @@ def kernel_offsets(kernel_size: Triple, device: torch.device | str = "cpu") -> t
 
 @dataclass
 class RuleBook:
-    """Per kernel offset ``q``: rows ``in_idx[q]`` of the input feed rows ``out_idx[q]`` of the output
-    (``n_out`` rows) through the weight slice ``q``."""
+    """Pairs of all kernel offsets, concatenated offset after offset: input row ``src[p]`` feeds
+    output row ``dst[p]`` (of ``n_out``) through the weight slice of its offset; offset ``q`` owns
+    ``counts[q]`` consecutive pairs."""
 
-    in_idx: list[torch.Tensor]
-    out_idx: list[torch.Tensor]
+    src: torch.Tensor
+    dst: torch.Tensor
+    counts: list[int]
     n_out: int
+
+    @classmethod
+    def from_pairs(cls, in_idx: list[torch.Tensor], out_idx: list[torch.Tensor], n_out: int) -> RuleBook:
+        """From per-offset (input rows, output rows) lists."""
+        return cls(torch.cat(in_idx), torch.cat(out_idx), [int(i.numel()) for i in in_idx], n_out)
+
+    @property
+    def in_idx(self) -> list[torch.Tensor]:
+        """Input rows per offset."""
+        return list(torch.split(self.src, self.counts))
+
+    @property
+    def out_idx(self) -> list[torch.Tensor]:
+        """Output rows per offset."""
+        return list(torch.split(self.dst, self.counts))
 
     def transposed(self, n_in: int) -> RuleBook:
         """The rule book of the transposed convolution (pairs swapped, same offsets) whose
         output is the ``n_in`` input sites of this one."""
-        return RuleBook(self.out_idx, self.in_idx, n_in)
+        return RuleBook(self.dst, self.src, self.counts, n_in)
 
     def num_pairs(self) -> int:
         """Total number of (input, output) pairs over all offsets."""
-        return sum(int(i.numel()) for i in self.in_idx)
+        return int(self.src.numel())
 
 
 def submanifold_rules(coords: torch.Tensor, spatial_shape: Triple, kernel_size: Triple, dilation: Triple,
@@ -67,7 +84,7 @@ def submanifold_rules(coords: torch.Tensor, spatial_shape: Triple, kernel_size: 
         hit = src >= 0
         in_idx.append(src[hit])
         out_idx.append(rows[hit])
-    return RuleBook(in_idx, out_idx, coords.shape[0])
+    return RuleBook.from_pairs(in_idx, out_idx, coords.shape[0])
 
 
 def conv_output_shape(spatial_shape: Triple, kernel_size: Triple, stride: Triple, padding: Triple,
@@ -91,7 +108,7 @@ def strided_rules(coords: torch.Tensor, spatial_shape: Triple, kernel_size: Trip
     s, p, d = (torch.tensor(v, device=dev) for v in (stride, padding, dilation))
     lim = torch.tensor(out_shape, device=dev)
     rows = torch.arange(coords.shape[0], device=dev)
-    keys, srcs, counts = [], [], []
+    keys, srcs, counts = [], [], []  # per offset
     for off in kernel_offsets(kernel_size, dev):
         num = coords[:, 1:] + p - off * d  # = o * stride for a valid output o
         o = torch.div(num, s, rounding_mode="floor")
@@ -101,5 +118,5 @@ def strided_rules(coords: torch.Tensor, spatial_shape: Triple, kernel_size: Trip
         srcs.append(rows[ok])
         counts.append(int(ok.sum()))
     uniq, inverse = torch.unique(torch.cat(keys), sorted=True, return_inverse=True)
-    out_idx = list(torch.split(inverse, counts))
-    return RuleBook(srcs, out_idx, uniq.numel()), keys_to_coords(uniq, out_shape), out_shape
+    rules = RuleBook(torch.cat(srcs), inverse, counts, uniq.numel())
+    return rules, keys_to_coords(uniq, out_shape), out_shape
