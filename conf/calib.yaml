@@ -9,7 +9,7 @@ stops: null            # null = found from the LIDAR; or [[t0_us, t1_us], ...]
 static_tol_m: 0.04     # a sweep is static when its targets' distances changed (median) less than this
 min_stop_s: 1.5        # shortest stop (s)
 max_drift_m: 0.03      # a stop whose targets drift more than this (first to last third) is skipped
-energy_model: null     # PATH.json of a fitted radar energy MLP to refine z/roll/pitch (bench_calib.py --save-model); null = off (it did not help on the twin: benchmarks/README.md)
+energy_model: navtech_cir_dev  # z/roll/pitch refinement from reflector energy: a shipped model's name (ross/calib/energy_models), a JSON path (bench_calib.py --save-model), or null = off
 lidar:
   half_size_m: 0.25    # octahedron |x|+|y|+|z| = a (vertex up)
   min_intensity: 120.0

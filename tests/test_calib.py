@@ -13,6 +13,7 @@ from ross.calib.files import read_calib_file, read_transforms, to_rep103
 from ross.calib.lidar_targets import LidarDetector, fit_octahedron, segment
 from ross.calib.match import check_layout, match_stop
 from ross.calib.radar_targets import RadarDetector, detect_peaks
+from ross.calib.refine import fit_energy_model, target_features
 from ross.calib.solve import Pairs, closed_form, kabsch, residuals_m, solve_planar
 from ross.calib.stops import StopTargets, drift, find_stops, radar_stop_targets
 from ross.errors import RossDataError
@@ -165,6 +166,72 @@ def test_planar_solve_recovers_x_y_yaw_over_stops():
     assert abs(to_xyz_rpy(no_bias)[0] - v[0]) > 0.02
     cf = closed_form(pairs, T_nom)  # the closed form gets yaw from the nominal's 2.5 deg to well below 1 deg
     assert abs(np.degrees(to_xyz_rpy(cf)[5] - v[5])) < 0.5
+
+
+def beam_energy(features: np.ndarray) -> np.ndarray:
+    """A known energy pattern (dB) of elevation (deg) and range (m): a 1.8 deg beam, saturating."""
+    el, r = features[:, 0], features[:, 1]
+    return np.minimum(92.0 - 3.0 * (el / 0.9) ** 2 + 20 * np.log10(r / 15.0) * (el > 1.0), 93.0)
+
+
+def refinement_case(rng, T_true):
+    """Targets of the issue's layout (ahead and abeam, 0.9-1.5 m above the radar's ground) in the
+    lidar frame, and their pairs with energies from :func:`beam_energy` + 1 dB noise."""
+    world = np.array([[18.0, 5.0, 0.35], [22.0, -4.0, 0.05], [27.0, 1.5, 0.65]])
+    stops = [(4.0 * k, 1.5 * (-1) ** k, 0.0) for k in range(5)] + [(14.0, -10.0, np.pi / 2), (22.0, -12.0, 1.3)]
+    lid = []
+    for x, y, yaw in stops:
+        c, s = np.cos(yaw), np.sin(yaw)
+        rel = world - [x, y, 0.0]
+        lid.append(np.column_stack([c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1], rel[:, 2]]))
+    lid = np.vstack(lid) + [0.3, 0.0, -0.4]  # the lidar sits 0.3 m behind, 0.4 m above the radar
+    r, a = measure(T_true, lid, rng)
+    energy = beam_energy(target_features(T_true, lid)) + rng.normal(0, 1.0, len(r))
+    return Pairs(lidar_xyz=lid, range_m=r, azimuth_rad=a, sigma_m=np.full((len(r), 2), 0.01), energy_db=energy,
+                 stop=np.repeat(np.arange(len(stops)), 3))
+
+
+def test_energy_refinement_recovers_roll_and_pitch_and_falls_back_to_the_prior():
+    from omegaconf import OmegaConf
+
+    from ross.calib.refine import EnergyModel, refine_extrinsic
+
+    rng = np.random.default_rng(4)
+    nominal = from_xyz_rpy(-0.3, 0.0, 0.4, 0.0, 0.0, 0.0)
+    T_true = invert(from_xyz_rpy(0.0, 0.0, 0.02, *np.radians([1.2, -0.9, 0.0]))) @ nominal
+    pairs = refinement_case(rng, T_true)
+    feats = np.column_stack([rng.uniform(-4, 5, 400), rng.uniform(5, 30, 400)])
+    model = fit_energy_model(feats, beam_energy(feats) + rng.normal(0, 0.5, 400), steps=800, folds=2)
+    cfg = OmegaConf.create({"prior_z_m": 0.03, "prior_deg": 1.0, "prior_gain_db": 1.0})
+    v_true = to_xyz_rpy(T_true)
+    start = from_xyz_rpy(*v_true[:2], *to_xyz_rpy(nominal)[2:5], v_true[5])  # x, y, yaw solved; z/roll/pitch nominal
+    est = to_xyz_rpy(refine_extrinsic(pairs, start, model, cfg))
+    err0 = np.degrees(np.abs(to_xyz_rpy(start)[3:5] - v_true[3:5]))
+    err = np.degrees(np.abs(est[3:5] - v_true[3:5]))
+    assert err0.min() > 0.8 and err.max() < 0.35, (err0, err)  # roll AND pitch: a roll-blind fit fails this
+    # energies that carry no elevation information: the estimate stays at the prior (the nominal)
+    flat = EnergyModel(model.weights, model.biases, model.x_mean, model.x_std, model.y_mean, model.y_std, 1.0)
+    flat.weights = [w * 0 for w in model.weights]
+    held = to_xyz_rpy(refine_extrinsic(pairs, start, flat, cfg))
+    assert np.abs(np.degrees(held[3:5])).max() < 0.05 and abs(held[2] - 0.4) < 0.005 + abs(start[2, 3] - 0.4)
+
+
+def test_energy_model_noise_is_cross_validated_and_models_load_by_name(tmp_path):
+    from ross.calib.refine import EnergyModel, load_energy_model
+
+    rng = np.random.default_rng(2)
+    x = np.column_stack([rng.uniform(-4, 5, 60), rng.uniform(5, 30, 60)])
+    y = rng.normal(80.0, 3.0, 60)  # no relation at all: held-out error ~ the spread, not the fit residual
+    m = fit_energy_model(x, y, hidden=(16, 16), steps=1000, weight_decay=0.0, folds=3)
+    assert np.std(m(x) - y) < 2.5 and 2.0 < m.noise_db < 5.0
+    shipped = load_energy_model("navtech_cir_dev")
+    assert isinstance(shipped, EnergyModel) and "seed 0" in shipped.about and 0.3 <= shipped.noise_db < 3.0
+    assert load_energy_model(None) is None and load_energy_model("null") is None
+    with pytest.raises(RossDataError, match="no shipped energy model"):
+        load_energy_model("nope")
+    m.save(tmp_path / "m.json")
+    again = load_energy_model(str(tmp_path / "m.json"))
+    assert np.allclose(again(x), m(x)) and again.noise_db == m.noise_db
 
 
 def test_collinear_layout_is_refused():

@@ -151,7 +151,6 @@ def calibrate(seq: SequenceFolder, cfg: Any, progress: Callable[[str, int, int],
     T0 = seq.calib.T_radar_lidar
     stops, notes = collect_stops(seq, cfg, progress)
     pairs = match_all(stops, T0, cfg, notes)
-    T_cf = closed_form(pairs, T0)
     return solve(stops, notes, pairs, T0, cfg, energy_model)
 
 

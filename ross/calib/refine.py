@@ -43,6 +43,7 @@ class EnergyModel:
     y_mean: float
     y_std: float
     noise_db: float
+    about: str = ""  # what it was fitted on (provenance, saved with it)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         h = (np.asarray(x, float) - self.x_mean) / self.x_std
@@ -56,7 +57,7 @@ class EnergyModel:
         doc = {"format": "ross-energy-mlp", "inputs": ["elevation_deg", "range_m"],
                "weights": [w.tolist() for w in self.weights], "biases": [b.tolist() for b in self.biases],
                "x_mean": self.x_mean.tolist(), "x_std": self.x_std.tolist(), "y_mean": self.y_mean,
-               "y_std": self.y_std, "noise_db": self.noise_db}
+               "y_std": self.y_std, "noise_db": self.noise_db, "about": self.about}
         write_text(path, json.dumps(doc))
 
     @classmethod
@@ -68,7 +69,7 @@ class EnergyModel:
                 raise ValueError("format is not ross-energy-mlp")
             return cls([np.array(w) for w in d["weights"]], [np.array(b) for b in d["biases"]],
                        np.array(d["x_mean"]), np.array(d["x_std"]), float(d["y_mean"]), float(d["y_std"]),
-                       float(d["noise_db"]))
+                       float(d["noise_db"]), str(d.get("about", "")))
         except FileNotFoundError:
             raise RossDataError(f"{path}: energy model not found") from None
         except (ValueError, KeyError, TypeError) as e:
@@ -102,10 +103,14 @@ def _fit_mlp(x: np.ndarray, y: np.ndarray, hidden: tuple[int, ...], steps: int, 
                        xm, xs, ym, ys, 0.0)
 
 
-def fit_energy_model(features: np.ndarray, energy_db: np.ndarray, *, hidden: tuple[int, ...] = (16, 16),
-                     steps: int = 3000, lr: float = 0.01, weight_decay: float = 1e-3, folds: int = 5,
+def fit_energy_model(features: np.ndarray, energy_db: np.ndarray, *, hidden: tuple[int, ...] = (16,),
+                     steps: int = 500, lr: float = 0.01, weight_decay: float = 1e-2, folds: int = 5,
                      seed: int = 0) -> EnergyModel:
     """Fit the MLP to ``features (N, 2)`` → ``energy_db (N,)`` (full-batch AdamW, torch on the CPU).
+
+    The defaults (one hidden layer of 16, weight decay 1e-2, 500 steps) predicted held-out
+    calibration sessions best on the twin (robust error 1.1 dB against 1.3 dB for 16x16 / 3000
+    steps, which fits its training targets to 0.5 dB and misses unseen ones by 7 dB RMS).
 
     ``noise_db`` is the robust scale (1.4826 × median absolute error) of its ``folds``-fold
     cross-validated errors — what it misses on targets it did not see, not its training residual;
@@ -126,11 +131,23 @@ def fit_energy_model(features: np.ndarray, energy_db: np.ndarray, *, hidden: tup
     return model
 
 
+#: energy models shipped with ROSS, by name (``energy_model=<name>`` in conf/calib.yaml)
+SHIPPED_DIR = Path(__file__).with_name("energy_models")
+
+
 def load_energy_model(spec: Any) -> EnergyModel | None:
-    """The model saved at the JSON path ``spec`` (``benchmarks/bench_calib.py --save-model``), or
-    None when ``spec`` is None / ``null`` (refinement off)."""
+    """The energy model ``spec``: a shipped model's name (:data:`SHIPPED_DIR`, e.g.
+    ``navtech_cir_dev``), a JSON path (``benchmarks/bench_calib.py --save-model``), or None /
+    ``null`` (refinement off)."""
     if spec is None or str(spec).lower() in ("null", "none", "false", "off"):
         return None
+    shipped = SHIPPED_DIR / f"{spec}.json"
+    if "/" not in str(spec) and not str(spec).endswith(".json"):
+        if not shipped.is_file():
+            names = sorted(p.stem for p in SHIPPED_DIR.glob("*.json"))
+            raise RossDataError(f"energy_model={spec}: no shipped energy model of that name (have: "
+                                f"{', '.join(names)}); or give a JSON path")
+        return EnergyModel.load(shipped)
     return EnergyModel.load(spec)
 
 
