@@ -7,7 +7,10 @@ its per-stop targets (cached in ``<seed>/calib_stops.pkl``), then the solve. The
 of the z/roll/pitch refinement is evaluated leave-one-seed-out: for seed s it is trained on
 the matched targets of the other seeds (with their true extrinsic), never on s itself. The
 error of each estimate against ``truth/calib.yaml`` is printed per seed and as mean |error| /
-worst |error| per parameter (cm and degrees): nominal, closed form, planar solve, + MLP.
+worst |error| per parameter (cm and degrees): nominal, closed form, planar solve, planar + MLP
+(``ross calib``'s default with the shipped model). ``--save-model FILE`` also fits the model on
+all the given seeds (the shipped ``navtech_cir_dev`` is seeds 1-11: seed 0, the rig of the
+default recording, is held out).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from ross.calib.refine import fit_energy_model, target_features
 from ross.config import compose
 from ross.geometry import invert, to_xyz_rpy
 from ross.sensors.sequence_folder import SequenceFolder
+from ross.sim.sequence import VERSION as SIM_VERSION
 
 PARAMS = ("x", "y", "z", "roll", "pitch", "yaw")
 
@@ -31,6 +35,19 @@ PARAMS = ("x", "y", "z", "roll", "pitch", "yaw")
 def seeds_arg(text: str) -> list[int]:
     a, _, b = text.partition("-")
     return list(range(int(a), int(b or a) + 1))
+
+
+def seeds_text(seeds: list[int]) -> str:
+    """``[1, 2, 3, 5]`` -> ``"1-3, 5"``."""
+    runs, out = [], []
+    for s in seeds:
+        if runs and s == runs[-1][1] + 1:
+            runs[-1][1] = s
+        else:
+            runs.append([s, s])
+    for a, b in runs:
+        out.append(f"{a}" if a == b else f"{a}-{b}")
+    return ", ".join(out)
 
 
 def error(T_est: np.ndarray, T_true: np.ndarray) -> np.ndarray:
@@ -98,8 +115,12 @@ def main() -> None:
     if args.save_model:
         X = np.concatenate([f[0] for f in feats.values()])
         y = np.concatenate([f[1] for f in feats.values()])
-        fit_energy_model(X, y).save(args.save_model)
-        print(f"saved the energy model fitted on seeds {sorted(data)} to {args.save_model}")
+        model = fit_energy_model(X, y)
+        model.about = (f"the twin's Navtech CIR-DEV model and 0.25 m octahedral reflectors (sim VERSION {SIM_VERSION}): "
+                       f"{len(y)} targets of the calib preset's sessions of seeds {seeds_text(sorted(data))} with their "
+                       f"true extrinsic; robust cross-validated error {model.noise_db:.2f} dB")
+        model.save(args.save_model)
+        print(f"saved the energy model ({model.about}) to {args.save_model}")
 
 
 if __name__ == "__main__":

@@ -320,9 +320,22 @@ def test_ensure_dataset_with_the_twin_data_config(raw, tmp_path, monkeypatch):
     shutil.copytree(raw, data["generate"]["raw_dir"])
     called = []
     monkeypatch.setattr("ross.sim.generate", lambda *a, **k: called.append(a))
+    # data=twin labels through the rig's calibration (source.extrinsics=calibrated): its session
+    # is calibrated first and label generation reads the file it returns
+    assert data["generate"]["source"]["extrinsics"] == "calibrated"
+    calibrated = []
+
+    def fake_calibration(raw_dir, sim, calib_overrides=()):
+        calibrated.append((Path(raw_dir), sim["preset"], sim["seed"]))
+        out = tmp_path / "calib_estimated.yaml"
+        shutil.copy(Path(raw_dir) / "seq_a" / "calib.yaml", out)
+        return out
+
+    monkeypatch.setattr("ross.calib.twin_session.twin_calibration", fake_calibration)
     node = dict(data["generate"], workers=1, progress=False)
     assert ensure_dataset(node) == Path(data["root"])
     assert not called and (Path(data["root"]) / "seq_a.h5").is_file()
+    assert calibrated == [(Path(data["generate"]["raw_dir"]), "default", 0)]
     # an incomplete raw folder asks the twin for it
     (Path(data["generate"]["raw_dir"]) / "seq_b" / "meta.yaml").unlink()
 
@@ -343,3 +356,25 @@ def test_the_twin_entry_point_stays_a_function():
 
     importlib.import_module("ross.sim.generator")
     assert callable(ross.sim.generate) and ross.sim.generate.__module__ == "ross.sim.generator"
+
+
+def test_extrinsics_choice_nominal_truth_or_a_calibration_file(raw, tmp_path):
+    from ross.datasets.labelgen.extrinsics import radar_lidar_extrinsic
+    from ross.geometry import from_xyz_rpy
+
+    rec = TwinRecording(raw / "seq_a")
+    assert np.array_equal(radar_lidar_extrinsic(rec, {"extrinsics": "nominal"}), rec.calib.T_radar_lidar)
+    assert np.array_equal(radar_lidar_extrinsic(rec, {}), rec.calib.T_radar_lidar)
+    assert np.array_equal(radar_lidar_extrinsic(rec, {"extrinsics": "truth"}), rec.truth_calib.T_radar_lidar)
+    T = from_xyz_rpy(-0.31, 0.02, 0.41, 0.01, -0.02, 0.05)  # a calibration file is what it says
+    (tmp_path / "est.yaml").write_text(f"T_radar_lidar: {T.tolist()}\n")
+    assert np.allclose(radar_lidar_extrinsic(rec, {"extrinsics": str(tmp_path / "est.yaml")}), T)
+    with pytest.raises(RossConfigError, match="no such file"):
+        radar_lidar_extrinsic(rec, {"extrinsics": str(tmp_path / "missing.yaml")})
+    with pytest.raises(RossConfigError, match="ross calib"):
+        radar_lidar_extrinsic(rec, {"extrinsics": "calibrated"})  # only data=twin resolves it
+    # the file's content is part of a sequence's hash: a new calibration rebuilds the labels
+    cfg = {"source": {"kind": "twin", "extrinsics": str(tmp_path / "est.yaml")}}
+    h1 = P.config_hash(cfg, rec)
+    (tmp_path / "est.yaml").write_text(f"T_radar_lidar: {from_xyz_rpy(-0.3, 0, 0.4, 0, 0, 0.06).tolist()}\n")
+    assert P.config_hash(cfg, rec) != h1
