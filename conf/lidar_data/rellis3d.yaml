@@ -26,6 +26,8 @@ beams:
   every: 1
   offset: 0
   sensor: {beams: 64, fov_deg: 33.4, fov_up_deg: 17.0, order: elevation}
+# the val/test sweeps' beams: same (as beams) | null (all) | {every, offset, sensor}
+eval_beams: same
 max_points: null
 drop_no_return: true
 intensity_scale: 1.0       # RELLIS-3D's .bin intensity as stored (about 0..0.01)

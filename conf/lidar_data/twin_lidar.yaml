@@ -27,6 +27,8 @@ beams:
   every: 2
   offset: 0
   sensor: null
+# the val/test sweeps' beams: same (as beams) | null (all) | {every, offset, sensor}
+eval_beams: same
 max_points: null           # at most this many points per scan (random subset), null = all
 drop_no_return: true       # drop the organised scan's all-zero no-return rows (void)
 intensity_scale: 0.00392156862745098   # 1/255: the twin's 0..255 intensity -> 0..1

@@ -2,7 +2,7 @@
 
 from ross.datasets.lidar.augment import AugmentParams, PointAugment
 from ross.datasets.lidar.beams import BeamSpec, BeamSubsample, beam_from_elevation, beam_index, keep_beams
-from ross.datasets.lidar.classes import RELLIS_LIDAR_NAMES, class_set
+from ross.datasets.lidar.classes import RELLIS_LIDAR_NAMES, class_set, representative_ids
 from ross.datasets.lidar.collate import collate_scans, random_subset
 from ross.datasets.lidar.datamodule import LidarDataModule
 from ross.datasets.lidar.dataset import LidarSegDataset, check_scan_file, read_scan
@@ -12,5 +12,5 @@ __all__ = [
     "AugmentParams", "BeamSpec", "BeamSubsample", "FolderLayout", "LAYOUTS", "LidarDataModule", "LidarSegDataset",
     "PointAugment", "RELLIS_LIDAR_NAMES", "ScanFile", "TwinLayout", "beam_from_elevation", "beam_index",
     "check_scan_file", "class_set", "collate_scans", "get_layout", "keep_beams", "random_subset", "read_scan",
-    "split_scans",
+    "representative_ids", "split_scans",
 ]

@@ -38,3 +38,25 @@ def class_set(spec: str | Mapping[str, Any] | None = "rellis") -> tuple[list[str
         raise RossConfigError(f"lidar class set {spec!r}: expected 'rellis', a conf/classes name or {{names, groups}}")
     names = [str(n) for n in spec["names"]]
     return names, build_remap(names, spec["groups"])
+
+
+def representative_ids(remap: np.ndarray, num_classes: int, counts: np.ndarray | None = None) -> list[int]:
+    """The RELLIS-3D id standing for each training class when predictions go back to RELLIS ids.
+
+    Training class ``c`` (``remap[id] == c``) maps back to its most frequent member in ``counts``
+    (``(L,)`` points per RELLIS id, e.g. of the training split), ties and unseen classes to the
+    smallest member id: for ``cls3`` typically ground -> grass, bushes -> bush, obstacles -> tree.
+    With the ``rellis`` set every class has one member, so the mapping is exact.
+    """
+    remap = np.asarray(remap)
+    full = np.zeros(len(remap), np.int64)
+    if counts is not None:
+        counts = np.asarray(counts, np.int64)[: len(remap)]
+        full[: len(counts)] = counts
+    out = []
+    for c in range(int(num_classes)):
+        members = np.flatnonzero(remap == c)
+        if members.size == 0:
+            raise RossConfigError(f"lidar class set: training class {c} has no RELLIS-3D member")
+        out.append(int(members[np.argmax(full[members])]))
+    return out

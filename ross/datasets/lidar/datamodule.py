@@ -3,7 +3,9 @@
 Config keys (``conf/lidar_data/*.yaml``): ``layout`` (a :data:`~ross.datasets.lidar.layouts.LAYOUTS`
 name), ``root``, ``splits`` (per split a list of sequence names or a list file; null: the
 layout's defaults), ``classes`` (``rellis``, a ``conf/classes`` name or ``{names, groups}``),
-``augment`` (training only), ``beams`` (``{every, offset, sensor}`` or null), ``max_points``,
+``augment`` (training only), ``beams`` (``{every, offset, sensor}`` or null), ``eval_beams`` (the
+val/test sweeps' beams: ``same`` as ``beams``, or their own spec, e.g. ``{every: 1}`` to evaluate a
+64-beam training on full 128-beam sweeps), ``max_points``,
 ``drop_no_return``, ``intensity_scale``, ``batch_size``, ``num_workers``, ``pin_memory``, ``seed``.
 """
 
@@ -14,13 +16,14 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
+import numpy as np
 import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch.utils.data import DataLoader
 
 from ross.datasets.lidar.augment import PointAugment
 from ross.datasets.lidar.beams import BeamSubsample
-from ross.datasets.lidar.classes import class_set
+from ross.datasets.lidar.classes import class_set, representative_ids
 from ross.datasets.lidar.collate import collate_scans
 from ross.datasets.lidar.dataset import LidarSegDataset
 from ross.datasets.lidar.layouts import get_layout, split_scans
@@ -50,6 +53,7 @@ class LidarDataModule(L.LightningDataModule):
         classes: str | Mapping[str, Any] | None = "rellis",
         augment: Mapping[str, Any] | None = None,
         beams: Mapping[str, Any] | None = None,
+        eval_beams: str | Mapping[str, Any] | None = "same",
         max_points: int | None = None,
         drop_no_return: bool = True,
         intensity_scale: float = 1.0,
@@ -71,6 +75,10 @@ class LidarDataModule(L.LightningDataModule):
         self.class_names, self.remap = class_set(_plain(classes))
         self.augment = PointAugment.from_config(_plain(augment))
         self.beams = BeamSubsample.from_config(_plain(beams))
+        eval_beams = _plain(eval_beams)
+        if isinstance(eval_beams, str) and eval_beams != "same":
+            raise RossConfigError(f"lidar_data.eval_beams={eval_beams!r}; expected same, null or {{every, offset, sensor}}")
+        self.eval_beams = self.beams if eval_beams == "same" else BeamSubsample.from_config(eval_beams)
         self.max_points = None if max_points is None else int(max_points)
         self.drop_no_return = bool(drop_no_return)
         self.intensity_scale = float(intensity_scale)
@@ -79,11 +87,34 @@ class LidarDataModule(L.LightningDataModule):
         self.batch_size, self.num_workers = int(batch_size), int(num_workers)
         self.pin_memory, self.seed = bool(pin_memory), int(seed)
         self.datasets: dict[str, LidarSegDataset] = {}
+        self._train_counts: np.ndarray | None = None
 
     @property
     def num_classes(self) -> int:
         """Number of training classes."""
         return len(self.class_names)
+
+    def train_id_counts(self) -> np.ndarray:
+        """``(256,)`` points per RELLIS-3D id in the training split (read once, then cached)."""
+        if self._train_counts is None:
+            ds = self.datasets.get("train") or self.build_dataset("train")
+            self._train_counts = ds.id_counts()
+        return self._train_counts
+
+    def class_frequencies(self) -> list[float]:
+        """Fraction of the training split's labelled points in each training class (the task's
+        ``class_weights`` come from these); void and unmapped ids are left out."""
+        counts = self.train_id_counts()
+        train_ids = self.remap[: len(counts)].astype(np.int64)
+        valid = train_ids < self.num_classes
+        per_class = np.bincount(train_ids[valid], weights=counts[: len(train_ids)][valid], minlength=self.num_classes)
+        total = per_class.sum()
+        return (per_class / total).tolist() if total > 0 else per_class.tolist()
+
+    def rellis_ids(self) -> list[int]:
+        """Per training class the RELLIS-3D id its predictions map back to: its most frequent
+        member in the training split (:func:`~ross.datasets.lidar.classes.representative_ids`)."""
+        return representative_ids(self.remap, self.num_classes, self.train_id_counts())
 
     def split_spec(self, split: str) -> str | list[str]:
         """The list file or sequence names of ``split`` (given, else the layout's default; test -> val)."""
@@ -99,12 +130,12 @@ class LidarDataModule(L.LightningDataModule):
         return given[split]
 
     def build_dataset(self, split: str) -> LidarSegDataset:
-        """The dataset of ``split`` (augmented only for ``train``)."""
+        """The dataset of ``split`` (augmented only for ``train``; val/test with ``eval_beams``)."""
         return LidarSegDataset(
             split_scans(self.layout, self.root, self.split_spec(split)),
             remap=self.remap,
             augment=self.augment if split == "train" else None,
-            beams=self.beams,
+            beams=self.beams if split == "train" else self.eval_beams,
             max_points=self.max_points,
             drop_no_return=self.drop_no_return,
             intensity_scale=self.intensity_scale,

@@ -130,6 +130,15 @@ class LidarSegDataset(Dataset):
             keep &= np.any(points[:, :3] != 0, axis=1)
         return keep
 
+    def id_counts(self) -> np.ndarray:
+        """``(256,) int64`` points per RELLIS-3D id over every sweep, after the beam and no-return
+        filters (no cap, no augmentation): the split's label statistics."""
+        counts = np.zeros(256, np.int64)
+        for scan in self.scans:
+            points, ids = read_scan(scan, self.known_ids)
+            counts += np.bincount(ids[self.keep_mask(points, scan)], minlength=256)[:256]
+        return counts
+
     def __getitem__(self, i: int) -> dict[str, Any]:
         if not -len(self) <= i < len(self):
             raise IndexError(f"sample {i} out of range for {len(self)} samples")
