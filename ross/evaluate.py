@@ -27,12 +27,15 @@ log = logging.getLogger(__name__)
 CONFUSION_PNG = "confusion.png"
 
 
-def build_task(cfg: DictConfig, net: torch.nn.Module, *, with_optimizer: bool = True) -> RadarSegTask:
-    """The task of ``cfg.task`` around ``net``, with the class names of ``cfg.classes``."""
+def build_task(cfg: DictConfig, net: torch.nn.Module, *, with_optimizer: bool = True,
+               class_names: list[str] | None = None, **task_kwargs: Any) -> RadarSegTask:
+    """The task of ``cfg.task`` around ``net``, with ``class_names`` (default: those of ``cfg.classes``)
+    and any further task arguments ``task_kwargs``."""
     optimizer = instantiate(cfg.optimizer) if with_optimizer and cfg.get("optimizer") else None
     scheduler = instantiate(cfg.scheduler) if with_optimizer and cfg.get("scheduler") else None
+    names = list(cfg.classes.names) if class_names is None else list(class_names)
     return instantiate(cfg.task, net=net, optimizer=optimizer, scheduler=scheduler,
-                       class_names=list(cfg.classes.names), experiment=cfg.get("name"))
+                       class_names=names, experiment=cfg.get("name"), **task_kwargs)
 
 
 def check_checkpoint_classes(path: str | Path, ckpt: Any, class_names: list[str]) -> None:

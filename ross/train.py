@@ -65,7 +65,14 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     log.info("experiment %s: data <%s>, model <%s>", cfg.get("name"), cfg.data.get("_target_"), cfg.model.get("_target_"))
     datamodule = instantiate(cfg.data)
     net = instantiate(cfg.model)
-    task = build_task(cfg, net)
+    return fit_and_validate(cfg, datamodule, build_task(cfg, net))
+
+
+def fit_and_validate(cfg: DictConfig, datamodule: L.LightningDataModule, task: L.LightningModule
+                     ) -> tuple[dict[str, float], dict[str, Any]]:
+    """Callbacks, loggers and trainer of ``cfg``; fit ``task`` (unless ``train=false``), validate the
+    best checkpoint, write ``results.json`` + ``confusion.png``. Shared by the radar and LIDAR runs:
+    ``task`` needs a ``confusion`` dict and ``class_names`` (:class:`~ross.tasks.radar_segmentation.RadarSegTask`)."""
     callbacks = instantiate_dict(cfg.get("callbacks"))
     loggers = instantiate_dict(cfg.get("logger"))
     trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
@@ -95,6 +102,11 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
 def main(cfg: DictConfig) -> float | None:
     """Hydra task function: train, then return ``cfg.optimized_metric`` for a sweeper."""
     metrics, _ = train(cfg)
+    return optimized_metric(cfg, metrics)
+
+
+def optimized_metric(cfg: DictConfig, metrics: dict[str, float]) -> float | None:
+    """``metrics[cfg.optimized_metric]`` (None when the config names none); a clear error if it was not logged."""
     name = cfg.get("optimized_metric")
     if not name:
         return None

@@ -60,7 +60,8 @@ def read_checkpoint(checkpoint: str | Path) -> Any:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # pickle / zip errors of all kinds
-        raise RossConfigError(f"model checkpoint {path}: not a readable torch file ({e})") from None
+        first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
+        raise RossConfigError(f"model checkpoint {path}: not a readable torch file ({first[:200]})") from None
 
 
 def load_net_checkpoint(net: nn.Module, checkpoint: str | Path, obj: Any = None) -> None:

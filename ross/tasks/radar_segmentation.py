@@ -145,13 +145,19 @@ class RadarSegTask(L.LightningModule):
             loss = loss + self.hparams["aux_weight"] * segmentation_loss(aux, mask, w, ii)
         return loss, logits
 
-    def _step(self, batch: Mapping[str, torch.Tensor], stage: str, prefix: str) -> torch.Tensor:
+    def _run_net(self, batch: Mapping[str, Any]) -> tuple[Any, torch.Tensor, int]:
+        """The net's output on ``batch``, its int64 labels and the batch size the loss is logged with
+        (the hook a task on other inputs overrides, e.g. the LIDAR task's point clouds)."""
         mask = batch["mask"].long()  # the data module's loaders carry masks as uint8
-        loss, logits = self._loss(self.net(batch["image"]), mask)
+        return self.net(batch["image"]), mask, mask.shape[0]
+
+    def _step(self, batch: Mapping[str, Any], stage: str, prefix: str) -> torch.Tensor:
+        out, target, batch_size = self._run_net(batch)
+        loss, logits = self._loss(out, target)
         if stage != "train" or self.hparams["train_metrics"]:
-            self.confmats[f"{stage}_cm"].update(logits.detach().argmax(1), mask)
+            self.confmats[f"{stage}_cm"].update(logits.detach().argmax(1), target)
         self.log(f"{prefix}/loss", loss, on_step=stage == "train", on_epoch=True, prog_bar=True,
-                 batch_size=mask.shape[0], sync_dist=stage != "train")
+                 batch_size=batch_size, sync_dist=stage != "train")
         return loss
 
     def training_step(self, batch: Mapping[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
@@ -193,7 +199,7 @@ class RadarSegTask(L.LightningModule):
     # -- optimisation -----------------------------------------------------------------------
     def configure_optimizers(self) -> Any:
         if self.optimizer_factory is None:
-            raise RossConfigError("RadarSegTask was built without an optimizer: it can only evaluate")
+            raise RossConfigError(f"{type(self).__name__} was built without an optimizer: it can only evaluate")
         optimizer = self.optimizer_factory(params=[p for p in self.parameters() if p.requires_grad])
         if self.scheduler_factory is None:
             return optimizer
