@@ -1,9 +1,17 @@
 # @package lidar_labels
-# A point segmentation model: _target_ builds a callable points (N, 4) -> RELLIS ids (N,).
-# The default is a model-free height baseline; point _target_ at a trained network (e.g. Cylinder3D).
+# Per-point RELLIS-3D ids predicted by a trained LIDAR segmentation checkpoint (train_lidar.py):
+#   ross labels ... lidar_labels=model lidar_labels.ckpt=outputs/train_lidar/runs/<run>/checkpoints/last.ckpt
+# (the checkpoint's size and time are part of the output files' freshness hash). Any other model:
+# point model._target_ at a builder returning points (N, 4) float32 -> (N,) RELLIS ids.
+# The height baseline is lidar_labels=height.
 kind: model
+ckpt: null          # the .ckpt file (required)
+device: cpu         # or cuda
+threads: null       # torch CPU threads (null: torch's default; 1 on cores shared with other jobs)
 model:
-  _target_: ross.datasets.labelgen.lidar_labels.build_height_labeller
-  ground_z_m: -1.0
-  ground_id: 3
-  obstacle_id: 9
+  _target_: ross.models.lidar_inference.load_point_labeller
+  ckpt: ${lidar_labels.ckpt}
+  device: ${lidar_labels.device}
+  threads: ${lidar_labels.threads}
+  batch_size: 1     # label generation labels one sweep at a time
+  progress: false   # label generation draws its own progress bars

@@ -2,13 +2,16 @@
 
 The model interface is one callable: ``labeller(points (N, 4) float32 x,y,z,intensity in the
 lidar frame) -> (N,) RELLIS-3D ids``. ``lidar_labels.kind=model`` builds it with
-``hydra.utils.instantiate(lidar_labels.model)`` (a ``_target_`` returning such a callable, e.g.
-the Cylinder3D inference wrapper), so a segmentation network plugs in without touching this code.
+``hydra.utils.instantiate(lidar_labels.model)`` (a ``_target_`` returning such a callable): the
+trained Cylinder3D checkpoint's :func:`ross.models.lidar_inference.load_point_labeller`
+(``lidar_labels=model lidar_labels.ckpt=FILE``) or the height baseline (``lidar_labels=height``);
+another segmentation network plugs in without touching this code.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -30,7 +33,8 @@ class FileLabels:
     def __call__(self, scan: LidarScan, where: str) -> np.ndarray:
         if scan.labels is None:
             raise RossDataError(f"{where}: lidar sweep at {scan.stamp_us} us has no labels "
-                                "(lidar_labels=file needs .label files); use lidar_labels=model")
+                                "(lidar_labels=file needs .label files); use lidar_labels=model "
+                                "lidar_labels.ckpt=FILE or lidar_labels=height")
         return scan.labels
 
 
@@ -65,11 +69,22 @@ def make_labeller(cfg: Mapping[str, Any]) -> Callable[[LidarScan, str], np.ndarr
     raise RossConfigError(f"lidar_labels.kind={kind!r}; expected file or model")
 
 
+def labeller_fingerprint(cfg: Mapping[str, Any]) -> str | None:
+    """Size-and-time hash of the checkpoint ``lidar_labels.ckpt`` when the labels come from one
+    (a retrained ``last.ckpt`` at the same path makes label files stale); None otherwise."""
+    ckpt = cfg.get("ckpt") if str(cfg.get("kind", "file")) == "model" else None
+    if not ckpt or not Path(str(ckpt)).expanduser().is_file():
+        return None
+    from ross.datasets.sources.base import file_fingerprint
+
+    return file_fingerprint([Path(str(ckpt)).expanduser()])
+
+
 class HeightLabeller:
     """A model-free baseline labeller: ``ground_id`` below ``ground_z_m`` (lidar frame), else ``obstacle_id``.
 
-    It is what ``conf/labels/lidar_labels/model.yaml`` instantiates by default so the model path
-    runs without a trained network; replace ``model._target_`` with a real segmentation model.
+    It is ``lidar_labels=height`` (``conf/labels/lidar_labels/height.yaml``): the model path without
+    a trained network; ``lidar_labels=model lidar_labels.ckpt=FILE`` runs a trained Cylinder3D.
     """
 
     def __init__(self, *, ground_z_m: float = -1.0, ground_id: int = 3, obstacle_id: int = 9) -> None:

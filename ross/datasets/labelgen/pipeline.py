@@ -26,7 +26,7 @@ import numpy as np
 from ross.datasets.h5format import VERSION as H5_VERSION
 from ross.datasets.h5format import SequenceWriter
 from ross.datasets.labelgen.extrinsics import radar_lidar_extrinsic
-from ross.datasets.labelgen.lidar_labels import make_labeller
+from ross.datasets.labelgen.lidar_labels import labeller_fingerprint, make_labeller
 from ross.datasets.labelgen.odometry import estimate_trajectory, odometry_files_fingerprint, trajectory_errors
 from ross.datasets.labelgen.projection import ProjectionConfig, label_image, voxels_in_radar_frame
 from ross.datasets.labelgen.radar_image import RadarImager
@@ -49,10 +49,13 @@ def config_hash(cfg: Mapping[str, Any], rec: Recording) -> str:
     relevant = {k: v for k, v in cfg.items() if k not in _UNHASHED}
     calibs = [None if c is None else c.to_dict() for c in (rec.calib, rec.truth_calib)]
     used = radar_lidar_extrinsic(rec, cfg.get("source") or {}).round(9).tolist()  # a calibration file's content
-    blob = json.dumps({"cfg": relevant, "rec": rec.fingerprint(), "calib": calibs, "T_radar_lidar": used,
-                       "odometry_files": odometry_files_fingerprint(rec, cfg.get("odometry") or {},
-                                                                     Path(cfg.get("raw_dir", "."))),
-                       "labelgen": LABELGEN_VERSION, "h5": H5_VERSION}, sort_keys=True, default=str)
+    inputs = {"cfg": relevant, "rec": rec.fingerprint(), "calib": calibs, "T_radar_lidar": used,
+              "odometry_files": odometry_files_fingerprint(rec, cfg.get("odometry") or {}, Path(cfg.get("raw_dir", "."))),
+              "labelgen": LABELGEN_VERSION, "h5": H5_VERSION}
+    model = labeller_fingerprint(cfg.get("lidar_labels") or {})
+    if model is not None:  # only then: the hashes of label-file runs stay as they were
+        inputs["lidar_model"] = model
+    blob = json.dumps(inputs, sort_keys=True, default=str)
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
