@@ -19,6 +19,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "radar": ("ross.commands.radar", "radar tools: `ross radar cart` polar -> Cartesian PNGs"),
     "labels": ("ross.datasets.labelgen.command", "generate radar labels and HDF5 files (Hydra overrides)"),
     "baseline": ("ross.commands.baseline", "majority / threshold / CFAR baselines -> results.json"),
+    "lidar-label": ("ross.commands.lidar_label", "label LIDAR sweeps with a trained checkpoint -> .label files"),
     "calib": ("ross.calib.command", "LIDAR-RADAR extrinsic calibration from reflector stops (Hydra overrides)"),
     "analyze": ("ross.commands.analyze", "`ross analyze intensity` (Fig. 5), `ross analyze radar-stats`"),
 }
@@ -26,7 +27,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 
 def usage() -> str:
     lines = ["usage: ross <subcommand> [args...]", "", "subcommands:"]
-    lines += [f"  {name:<10} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
+    lines += [f"  {name:<11} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
     return "\n".join(lines)
 
 
