@@ -27,7 +27,7 @@ from ross.datasets.lidar.classes import class_set, representative_ids
 from ross.datasets.lidar.collate import collate_scans
 from ross.datasets.lidar.dataset import LidarSegDataset
 from ross.datasets.lidar.layouts import get_layout, split_scans
-from ross.errors import RossConfigError
+from ross.errors import RossConfigError, RossDataError
 
 SPLITS = ("train", "val", "test")
 
@@ -68,6 +68,8 @@ class LidarDataModule(L.LightningDataModule):
         self.layout_name = str(layout)
         self.layout = get_layout(self.layout_name)
         self.root = Path(root).expanduser()
+        if not self.root.is_dir():
+            raise RossDataError(f"lidar_data.root={self.root}: folder not found")
         splits = _plain(splits) or {}
         if not isinstance(splits, Mapping) or set(splits) - set(SPLITS):
             raise RossConfigError(f"lidar_data.splits={splits!r}; expected a mapping of {SPLITS}")
