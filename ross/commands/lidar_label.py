@@ -43,7 +43,8 @@ def check_subdir(name: str) -> str:
 
 def label_recording(raw_dir: Path, labeller, out_subdir: str = "lidar_labels_model", batch_size: int = 4,
                     progress: Callable[[int, int], None] | None = None) -> list[Path]:
-    """Label every sweep under ``raw_dir`` with ``labeller`` (a :class:`~ross.models.lidar_inference.CheckpointLabeller`),
+    """Label every sweep under ``raw_dir`` with ``labeller``
+    (a :class:`~ross.models.lidar_inference.CheckpointLabeller`),
     ``batch_size`` sweeps per pass; returns the ``.label`` files written."""
     out_subdir = check_subdir(out_subdir)
     jobs = [(seq, b) for seq, files in find_sweeps(raw_dir).items() for b in files]

@@ -50,7 +50,8 @@ def config_hash(cfg: Mapping[str, Any], rec: Recording) -> str:
     calibs = [None if c is None else c.to_dict() for c in (rec.calib, rec.truth_calib)]
     used = radar_lidar_extrinsic(rec, cfg.get("source") or {}).round(9).tolist()  # a calibration file's content
     inputs = {"cfg": relevant, "rec": rec.fingerprint(), "calib": calibs, "T_radar_lidar": used,
-              "odometry_files": odometry_files_fingerprint(rec, cfg.get("odometry") or {}, Path(cfg.get("raw_dir", "."))),
+              "odometry_files": odometry_files_fingerprint(rec, cfg.get("odometry") or {},
+                                                           Path(cfg.get("raw_dir", "."))),
               "labelgen": LABELGEN_VERSION, "h5": H5_VERSION}
     model = labeller_fingerprint(cfg.get("lidar_labels") or {})
     if model is not None:  # only then: the hashes of label-file runs stay as they were

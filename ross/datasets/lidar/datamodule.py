@@ -79,7 +79,8 @@ class LidarDataModule(L.LightningDataModule):
         self.beams = BeamSubsample.from_config(_plain(beams))
         eval_beams = _plain(eval_beams)
         if isinstance(eval_beams, str) and eval_beams != "same":
-            raise RossConfigError(f"lidar_data.eval_beams={eval_beams!r}; expected same, null or {{every, offset, sensor}}")
+            raise RossConfigError(
+                f"lidar_data.eval_beams={eval_beams!r}; expected same, null or {{every, offset, sensor}}")
         self.eval_beams = self.beams if eval_beams == "same" else BeamSubsample.from_config(eval_beams)
         self.max_points = None if max_points is None else int(max_points)
         self.drop_no_return = bool(drop_no_return)
