@@ -225,7 +225,7 @@ def test_energy_model_noise_is_cross_validated_and_models_load_by_name(tmp_path)
     m = fit_energy_model(x, y, hidden=(16, 16), steps=1000, weight_decay=0.0, folds=3)
     assert np.std(m(x) - y) < 2.5 and 2.0 < m.noise_db < 5.0
     shipped = load_energy_model("navtech_cir_dev")
-    assert isinstance(shipped, EnergyModel) and "seed 0" in shipped.about and 0.3 <= shipped.noise_db < 3.0
+    assert isinstance(shipped, EnergyModel) and "seeds 1-11" in shipped.about and 0.3 <= shipped.noise_db < 3.0
     assert load_energy_model(None) is None and load_energy_model("null") is None
     with pytest.raises(RossDataError, match="no shipped energy model"):
         load_energy_model("nope")
