@@ -383,23 +383,29 @@ def test_ross_calib_bad_raw_dir_is_one_line(tmp_path, capsys):
     assert "raw_dir=" in err and "not found" in err and len(err.strip().splitlines()) == 1
 
 
-XY_BOUND_M, YAW_BOUND_DEG = 0.028, 0.12  # measured worst over seeds 0-1: 2.49 cm, 0.09 deg
+# The worst |error| of `ross calib` (planar solve + energy refinement, leave-one-seed-out energy
+# model) over seeds 0-11 of the calib preset (benchmarks/bench_calib.py, benchmarks/README.md):
+# x 3.20 cm, y 3.04 cm, z 5.18 cm, roll 1.01 deg, pitch 0.40 deg, yaw 0.10 deg.
+BOUNDS = {"x": 0.033, "y": 0.033, "z": 0.06, "roll": 1.05, "pitch": 0.45, "yaw": 0.12}  # m, deg
 
 
 @pytest.mark.slow
 def test_accuracy_on_the_calib_preset(tmp_path):
-    """The bounds measured by benchmarks/bench_calib.py (planar solve, no energy MLP) on seeds 0-1
-    of the `calib` preset: x, y, yaw. z, roll and pitch stay at the nominal's error (not asserted:
-    the method does not estimate them without the energy model)."""
+    """`ross calib`'s defaults (shipped energy model, fitted on seeds 1-11) on seed 0 of the calib
+    preset, whose rig it has not seen, within the worst errors measured over twelve seeds; and
+    roll/pitch better than the nominal's (the refinement works, not just the prior)."""
     from ross.calib.pipeline import calibrate
+    from ross.calib.refine import load_energy_model
     from ross.config import compose
     from ross.sensors.sequence_folder import SequenceFolder
     from ross.sim import generate
 
     cfg = compose("calib", ["raw_dir=x", "out=y"])
-    for seed in (0, 1):
-        seq = SequenceFolder(generate(tmp_path / f"s{seed}", preset="calib", seed=seed,
-                                      overrides=["progress=false"])[0])
-        res = calibrate(seq, cfg)
-        d = to_xyz_rpy(res.T_final) - to_xyz_rpy(seq.truth_calib.T_radar_lidar)
-        assert np.abs(d[:2]).max() < XY_BOUND_M and abs(np.degrees(d[5])) < YAW_BOUND_DEG
+    seq = SequenceFolder(generate(tmp_path / "s0", preset="calib", seed=0, overrides=["progress=false"])[0])
+    res = calibrate(seq, cfg, energy_model=load_energy_model(cfg.energy_model))
+    truth = to_xyz_rpy(seq.truth_calib.T_radar_lidar)
+    d = to_xyz_rpy(res.T_final) - truth
+    err = dict(zip(BOUNDS, [*np.abs(d[:3]), *np.degrees(np.abs(d[3:]))]))
+    assert res.refined and all(err[k] < BOUNDS[k] for k in BOUNDS), err
+    nominal = np.degrees(np.abs(to_xyz_rpy(res.T_nominal) - truth))[3:5]
+    assert np.hypot(err["roll"], err["pitch"]) < np.hypot(*nominal)
