@@ -46,4 +46,23 @@ def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
         return hydra_compose(config_name=config_name, overrides=list(overrides or []))
 
 
+def compose_command(config_name: str, argv: list[str], usage: str) -> DictConfig:
+    """:func:`compose` for a ``ross`` subcommand: a bad override or a missing required key is one
+    :class:`~ross.errors.RossConfigError` line naming the command and its ``usage``."""
+    from hydra.errors import HydraException
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    from ross.errors import RossConfigError
+
+    try:
+        cfg = compose(config_name, argv)
+        OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+        return cfg
+    except (HydraException, OmegaConfBaseException, ValueError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        program = " ".join(usage.split()[:2])  # "ross calib"
+        raise RossConfigError(f"{program} {' '.join(argv)}: {first} (usage: {usage})") from None
+
+
 register_resolvers()

@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ross.errors import RossConfigError, RossDataError
+from ross.errors import RossDataError
 
 
 def find_sequence(raw_dir: Path) -> Path:
@@ -60,18 +60,10 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0
-    from hydra.errors import HydraException
-    from omegaconf import OmegaConf
-    from omegaconf.errors import OmegaConfBaseException
+    from ross.config import compose_command
 
-    from ross.config import compose
-
-    try:
-        cfg = compose("calib", argv)
-        raw_dir, out = Path(str(cfg.raw_dir)), Path(str(cfg.out))
-    except (HydraException, OmegaConfBaseException) as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise RossConfigError(f"ross calib {' '.join(argv)}: {first} (usage: ross calib raw_dir=DIR out=FILE)") from None
+    cfg = compose_command("calib", argv, "ross calib raw_dir=DIR out=FILE [key=value ...]")
+    raw_dir, out = Path(str(cfg.raw_dir)), Path(str(cfg.out))
     with _Bar(bool(cfg.progress)) as bar:
         seq, res, wrote = calibrate_to_file(raw_dir, out, cfg, progress=bar.update)
     print(summary(res, seq.name, " and ".join(wrote), seq.truth_calib.T_radar_lidar if seq.truth_calib else None))

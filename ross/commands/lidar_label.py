@@ -68,18 +68,14 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0
-    from hydra.errors import HydraException
-    from omegaconf.errors import OmegaConfBaseException
+    from ross.config import compose_command
 
-    from ross.config import compose
-
+    cfg = compose_command("lidar_label", argv, USAGE.removeprefix("usage: "))
+    raw_dir, ckpt = Path(str(cfg.raw_dir)).expanduser(), str(cfg.ckpt)
     try:
-        cfg = compose("lidar_label", argv)
-        raw_dir, ckpt = Path(str(cfg.raw_dir)).expanduser(), str(cfg.ckpt)
         out_subdir, batch_size = str(cfg.out_subdir), int(cfg.batch_size)
-    except (HydraException, OmegaConfBaseException, ValueError) as e:
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise RossConfigError(f"ross lidar-label {' '.join(argv)}: {first} ({USAGE})") from None
+    except ValueError as e:
+        raise RossConfigError(f"ross lidar-label {' '.join(argv)}: {e} ({USAGE})") from None
     check_subdir(out_subdir)
     find_sweeps(raw_dir)  # a bad raw_dir fails before the checkpoint is loaded
     from ross.models.lidar_inference import _rich_progress, load_point_labeller
