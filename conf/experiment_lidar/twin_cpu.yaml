@@ -8,8 +8,9 @@
 # labels only a dozen RELLIS ids, most with a few hundred points, which a CPU run cannot learn;
 # cls2_1 and cls2_2 are merges of cls3's classes, so a cls3 labeller serves every radar class set;
 # predictions go back to RELLIS ids as each class's most frequent member (grass, bush, tree).
-# Length: measured 6 s per step (batch 2, ~32k points) and ~1 s per 64-beam val sweep on 2 busy
-# CPU cores: 300 steps + 3 validations of ~100 sweeps ≈ 35 minutes.
+# Length: 5.5 min wall for 300 steps + 2 validations of 102 sweeps on 2 CPU cores, one thread
+# (OMP_NUM_THREADS=1), measured 2026-12-16 on default seed 0 (sim VERSION 3): val mIoU 0.868
+# (ground 0.893, bushes 0.752, obstacles 0.960) against 0.545 for the height rule.
 defaults:
   - override /trainer: cpu
   - override /lidar_model: cylinder3d_small
