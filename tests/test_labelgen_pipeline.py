@@ -325,7 +325,7 @@ def test_ensure_dataset_with_the_twin_data_config(raw, tmp_path, monkeypatch):
     assert data["generate"]["source"]["extrinsics"] == "calibrated"
     calibrated = []
 
-    def fake_calibration(raw_dir, sim, calib_overrides=()):
+    def fake_calibration(raw_dir, sim):
         calibrated.append((Path(raw_dir), sim["preset"], sim["seed"]))
         out = tmp_path / "calib_estimated.yaml"
         shutil.copy(Path(raw_dir) / "seq_a" / "calib.yaml", out)

@@ -109,8 +109,9 @@ def fit_energy_model(features: np.ndarray, energy_db: np.ndarray, *, hidden: tup
     """Fit the MLP to ``features (N, 2)`` → ``energy_db (N,)`` (full-batch AdamW, torch on the CPU).
 
     The defaults (one hidden layer of 16, weight decay 1e-2, 500 steps) predicted held-out
-    calibration sessions best on the twin (robust error 1.1 dB against 1.3 dB for 16x16 / 3000
-    steps, which fits its training targets to 0.5 dB and misses unseen ones by 7 dB RMS).
+    calibration sessions best on the twin, leave-one-session-out over 12 sessions: median absolute
+    error 1.1 dB (RMS 4.5) against 1.3 dB (RMS 7.3) for 16x16 / 3000 steps, which fits its own
+    training targets to 0.5 dB.
 
     ``noise_db`` is the robust scale (1.4826 × median absolute error) of its ``folds``-fold
     cross-validated errors — what it misses on targets it did not see, not its training residual;

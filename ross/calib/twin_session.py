@@ -2,7 +2,7 @@
 
 A twin recording of seed ``s`` is made by one rig whose radar mount is off its nominal by the
 seed's mounting error (:func:`ross.sim.sequence.mounting_error`). Its calibration session is
-the ``calib`` preset (three reflectors, five stops) recorded by the same rig: same seed, same
+the ``calib`` preset (three reflectors, seven stops) recorded by the same rig: same seed, same
 ``mounting.*`` overrides. :func:`twin_calibration` generates it beside the recording
 (``<raw_dir>/../calib_session``, resumable) and runs ``ross calib`` on it once, as a user of
 a real rig would before labelling: step 1 of the paper's flow.
@@ -28,7 +28,7 @@ def rig_overrides(overrides: Any) -> list[str]:
     return [str(o) for o in overrides or () if str(o).lstrip("+~").startswith("mounting.")]
 
 
-def twin_calibration(raw_dir: str | Path, sim: Mapping[str, Any], calib_overrides: Any = ()) -> Path:
+def twin_calibration(raw_dir: str | Path, sim: Mapping[str, Any]) -> Path:
     """Path of the calibrated calib.yaml of the rig that recorded the twin ``raw_dir``.
 
     ``sim`` is the data config's ``sim`` node (``seed``, ``overrides``). The session is generated
@@ -48,7 +48,7 @@ def twin_calibration(raw_dir: str | Path, sim: Mapping[str, Any], calib_override
     if out.is_file() and out.stat().st_mtime >= meta.stat().st_mtime:
         return out
     t = time.perf_counter()
-    cfg = compose("calib", [f"raw_dir={session}", f"out={out}", "progress=false", *map(str, calib_overrides or ())])
+    cfg = compose("calib", [f"raw_dir={session}", f"out={out}", "progress=false"])
     _, res, _ = calibrate_to_file(session, out, cfg)
     print(f"ross calib {session}: {len(res.pairs)} targets at {len(set(res.pairs.stop.tolist()))} stops, "
           f"rms residual {float((res.residuals_m**2).mean() ** 0.5) * 100:.1f} cm -> {out} "
