@@ -5,8 +5,10 @@ the checkpoint -> labeller round trip, ``lidar_labels=model`` in ``ross labels``
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
+import types
 from pathlib import Path
 
 import numpy as np
@@ -183,10 +185,11 @@ def test_checkpoint_labeller_round_trip(run, twin):
     _, _, objects, _ = run
     ckpt = objects["checkpoint"]
     hp = torch.load(ckpt, map_location="cpu", weights_only=True)["hyper_parameters"]
-    lab = load_point_labeller(ckpt, batch_size=4)
+    lab = load_point_labeller(ckpt, batch_size=4, beyond_grid="clip")
     sweeps = [read_bin(p) for p in sorted((twin / "seq_01" / "lidar").glob("*.bin"))]
-    far = np.array([[500.0, 0.0, 40.0, 10.0]], np.float32)  # far beyond the 30 m grid: clipped onto it
+    far = np.array([[500.0, 0.0, 40.0, 10.0]], np.float32)  # far beyond the grid: clipped onto it
     out = lab.label_sweeps(sweeps + [far])
+    assert int(load_point_labeller(ckpt)(far)[0]) == 0  # ... or void, the default
     for pts, ids in zip(sweeps, out):
         returns = np.any(pts[:, :3] != 0, axis=1)
         assert ids.shape == (len(pts),) and ids.dtype == np.uint16
@@ -308,3 +311,20 @@ def test_config_composes_without_radar_groups():
         from ross.train_lidar import net_config
 
         net_config(compose("train_lidar", ["lidar_model.num_classes=5"]), 3)
+
+
+class _GridNet(_IntensityNet):
+    """_IntensityNet with a Cylinder3D-like grid whose radial range ends at 10 m."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.grid = types.SimpleNamespace(hi=torch.tensor([10.0, math.pi, 2.0]))
+
+
+def test_labeller_voids_points_beyond_the_grid_unless_told_to_clip():
+    pts = np.array([[3.0, 4.0, 0.0, 255.0], [6.0, 8.0, 0.0, 255.0], [8.0, 8.0, 0.0, 255.0]], np.float32)
+    np.testing.assert_array_equal(CheckpointLabeller(_GridNet(), [3, 4], intensity_scale=1 / 255)(pts), [4, 4, 0])
+    np.testing.assert_array_equal(CheckpointLabeller(_GridNet(), [3, 4], intensity_scale=1 / 255,
+                                                     beyond_grid="clip")(pts), [4, 4, 4])
+    with pytest.raises(RossConfigError, match="beyond_grid='far'"):
+        CheckpointLabeller(_GridNet(), [3, 4], beyond_grid="far")

@@ -8,9 +8,11 @@ as its most frequent member in the training split, e.g. tree) and ``intensity_sc
 
 Points are in the lidar frame (m) with the raw intensity of the recording (the labeller applies the
 training's ``intensity_scale``). No-return rows (all-zero xyz) and non-finite points are not fed to
-the network and get void (0). Points beyond the network's grid (``rho_range`` / ``z_range``) are
-clipped onto its border cells by the network itself, i.e. they take the label of the nearest cell
-along the clipped axis.
+the network and get void (0). Points beyond the network's radial range (its grid's ``rho_range``)
+get void too by default (``beyond_grid="void"``): the network clips them onto its outermost ring of
+cells, whose label a far point only borrows, and in label generation such points would vote in
+voxels that nearer, better-labelled sweeps also see. ``beyond_grid="clip"`` labels them anyway (what
+the network does in training). Heights outside ``z_range`` are always clipped.
 """
 
 from __future__ import annotations
@@ -43,12 +45,18 @@ class CheckpointLabeller:
         batch_size: sweeps per forward pass when several are given.
         device: torch device of the network.
         progress: a ``(done, total)`` callback after each batch of sweeps, or None.
+        beyond_grid: ``void`` (points farther than the network's ``grid.hi[0]`` get void) or ``clip``.
     """
 
     def __init__(self, net: torch.nn.Module, rellis_ids: Sequence[int], *, intensity_scale: float = 1.0,
-                 batch_size: int = 1, device: str | torch.device = "cpu", progress: Progress | None = None) -> None:
+                 batch_size: int = 1, device: str | torch.device = "cpu", progress: Progress | None = None,
+                 beyond_grid: str = "void") -> None:
         if int(batch_size) < 1:
             raise RossConfigError(f"lidar labeller batch_size={batch_size!r}; expected a positive integer")
+        if beyond_grid not in ("void", "clip"):
+            raise RossConfigError(f"lidar labeller beyond_grid={beyond_grid!r}; expected 'void' or 'clip'")
+        grid = getattr(net, "grid", None)
+        self.max_rho = float(grid.hi[0]) if beyond_grid == "void" and grid is not None else np.inf
         self.device = torch.device(device)
         self.net = net.to(self.device).eval()
         self.table = np.asarray(rellis_ids, dtype=np.uint16)
@@ -78,6 +86,7 @@ class CheckpointLabeller:
             if pts.ndim != 2 or pts.shape[1] < self.in_features:
                 raise RossConfigError(f"lidar labeller: points of shape {pts.shape}; expected (N, {self.in_features})")
             ok = np.all(np.isfinite(pts[:, :self.in_features]), axis=1) & np.any(pts[:, :3] != 0, axis=1)
+            ok &= np.hypot(pts[:, 0], pts[:, 1]) <= self.max_rho
             x = pts[ok, :self.in_features].copy()
             if self.in_features > 3:
                 x[:, 3] *= self.intensity_scale
@@ -130,7 +139,8 @@ def _rich_progress(label: str) -> Progress:
 
 
 def load_point_labeller(ckpt: str | Path | None, *, batch_size: int = 1, device: str = "cpu",
-                        progress: bool | Progress = False, threads: int | None = None) -> CheckpointLabeller:
+                        progress: bool | Progress = False, threads: int | None = None,
+                        beyond_grid: str = "void") -> CheckpointLabeller:
     """The point labeller of a ``train_lidar.py`` checkpoint (see the module docstring).
 
     Args:
@@ -140,6 +150,7 @@ def load_point_labeller(ckpt: str | Path | None, *, batch_size: int = 1, device:
         progress: True for a rich progress bar over sweeps, or a ``(done, total)`` callback.
         threads: torch CPU threads for this process (None: leave torch's setting); 1 avoids the
             stalls of CPU sparse convolutions on cores shared with other jobs.
+        beyond_grid: ``void`` or ``clip`` for points beyond the network's radial range (module docstring).
     """
     if threads is not None:
         torch.set_num_threads(int(threads))
@@ -154,4 +165,4 @@ def load_point_labeller(ckpt: str | Path | None, *, batch_size: int = 1, device:
         raise RossConfigError(f"lidar labeller device={device!r}, but no CUDA device is available")
     callback = _rich_progress("lidar sweeps") if progress is True else (progress or None)
     return CheckpointLabeller(net, meta["rellis_ids"], intensity_scale=meta["intensity_scale"],
-                              batch_size=batch_size, device=device, progress=callback)
+                              batch_size=batch_size, device=device, progress=callback, beyond_grid=beyond_grid)

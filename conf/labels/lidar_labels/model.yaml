@@ -8,10 +8,12 @@ kind: model
 ckpt: null          # the .ckpt file (required)
 device: cpu         # or cuda
 threads: null       # torch CPU threads (null: torch's default; 1 on cores shared with other jobs)
+beyond_grid: void   # points beyond the network's rho_range: void (they do not vote) or clip (border cells' label)
 model:
   _target_: ross.models.lidar_inference.load_point_labeller
   ckpt: ${lidar_labels.ckpt}
   device: ${lidar_labels.device}
   threads: ${lidar_labels.threads}
+  beyond_grid: ${lidar_labels.beyond_grid}
   batch_size: 1     # label generation labels one sweep at a time
   progress: false   # label generation draws its own progress bars
