@@ -7,7 +7,8 @@ which is what the uncompensated Cartesian image shows (each azimuth was measured
 pose); without it (or when the radar image is motion-compensated) every voxel uses the pose at
 the scan's reference time ``stamp_us``.
 
-A pixel's label is chosen from the voxels in its column by a rule (:data:`RULES`):
+A pixel's label is chosen from the voxels in its column by a rule, registered in :data:`RULES`
+with :func:`register_rule`:
 
 * ``majority``: the most frequent label of the column's voxels within the height band.
 * ``highest``: the highest non-ground voxel within the height band, else the most frequent
@@ -15,7 +16,10 @@ A pixel's label is chosen from the voxels in its column by a rule (:data:`RULES`
 * ``beam``: ``majority`` over the voxels inside the radar's vertical beam only.
 * ``beam_highest``: ``highest`` over the voxels inside the vertical beam only.
 
-Ties of a majority go to the smallest RELLIS-3D id. ``valid`` marks pixels that got a label
+Ties of a majority go to the smallest RELLIS-3D id. A new rule is a function of the
+:class:`Columns` (the voxels grouped by pixel) returning a label index per pixel, registered by
+name (``@register_rule("name")``, ``beam_only=True`` to see only the beam's voxels); give it a
+``conf/labels/projection/<name>.yaml`` to select it with ``projection=<name>``. ``valid`` marks pixels that got a label
 from at least one voxel, optionally dilated by ``valid_dilation_px`` (the added pixels take
 the label of the nearest supported pixel), and never beyond the radar's maximum range.
 """
@@ -23,7 +27,7 @@ the label of the nearest supported pixel), and never beyond the radar's maximum 
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,14 +35,15 @@ import numba as nb
 import numpy as np
 from scipy import ndimage
 
-from ross.datasets.labelgen.timing import Trajectory
-from ross.datasets.labelgen.voxels import ID_TO_INDEX, INDEX_TO_ID, VoxelMap
+from ross.datasets.labelgen.azimuths import nearest_azimuth
+from ross.datasets.labelgen.trajectory import Trajectory
+from ross.datasets.labelgen.voxel_keys import ID_TO_INDEX, INDEX_TO_ID
+from ross.datasets.labelgen.vote import VoxelMap
 from ross.errors import RossConfigError
 from ross.geometry import invert
 from ross.sensors.navtech import PolarScan, grid_coordinates, xy_to_pixel
 from ross.taxonomy import GROUND, rellis_id
 
-RULES = ("majority", "highest", "beam", "beam_highest")
 NUM_LABELS = len(INDEX_TO_ID)
 
 
@@ -59,7 +64,7 @@ class ProjectionConfig:
         known = {k: cfg[k] for k in cls.__dataclass_fields__ if k in cfg}
         out = cls(**known)
         if out.rule not in RULES:
-            raise RossConfigError(f"projection.rule={out.rule!r}; expected one of {', '.join(RULES)}")
+            raise RossConfigError(f"projection.rule={out.rule!r}; expected one of {', '.join(sorted(RULES))}")
         out.height_band_m = tuple(float(v) for v in out.height_band_m)  # type: ignore[assignment]
         out.beam_deg = tuple(float(v) for v in out.beam_deg)  # type: ignore[assignment]
         if len(out.height_band_m) != 2 or out.height_band_m[0] >= out.height_band_m[1]:
@@ -126,13 +131,7 @@ def _to_radar_frame(world, idx, T0_inv, lim, az_sorted, T_inv):
             ang = np.arctan2(y, x)
             if ang < 0.0:
                 ang += two_pi
-            j = np.searchsorted(az_sorted, ang)
-            lo, hi = (j - 1) % na, j % na
-            d_lo = ang - az_sorted[lo] + np.pi
-            d_lo = abs(d_lo - two_pi * np.floor(d_lo / two_pi) - np.pi)
-            d_hi = ang - az_sorted[hi] + np.pi
-            d_hi = abs(d_hi - two_pi * np.floor(d_hi / two_pi) - np.pi)
-            a = lo if d_lo <= d_hi else hi
+            a = nearest_azimuth(az_sorted, ang)
             R = T_inv[a]
             x = R[0, 0] * wx + R[0, 1] * wy + R[0, 2] * wz + R[0, 3]
             y = R[1, 0] * wx + R[1, 1] * wy + R[1, 2] * wz + R[1, 3]
@@ -153,13 +152,14 @@ def label_image(points_radar: np.ndarray, labels: np.ndarray, size_px: int, reso
     row, col = xy_to_pixel(x, y, size_px, resolution_m)
     keep = (row >= 0) & (row < size_px) & (col >= 0) & (col < size_px)
     keep &= (z >= cfg.height_band_m[0]) & (z <= cfg.height_band_m[1])
-    if cfg.rule.startswith("beam"):
+    rule = RULES[cfg.rule]
+    if rule.beam_only:
         el = np.degrees(np.arctan2(z, np.hypot(x, y)))
         keep &= (el >= cfg.beam_deg[0]) & (el <= cfg.beam_deg[1])
-    pix = (row * size_px + col)[keep]
-    out, support = _column_labels(pix, ID_TO_INDEX[labels[keep]], z[keep], size_px * size_px,
-                                  cfg.ground_index_mask(), cfg.rule.endswith("highest"), INDEX_TO_ID)
-    label = out.reshape(size_px, size_px)
+    start, members = _group_by_pixel((row * size_px + col)[keep], size_px * size_px)
+    columns = Columns(start, members, ID_TO_INDEX[labels[keep]].astype(np.int64), z[keep], cfg.ground_index_mask())
+    support = start[1:] > start[:-1]
+    label = np.where(support, INDEX_TO_ID[rule.choose(columns)], 0).reshape(size_px, size_px)
     valid = support.reshape(size_px, size_px)
     if cfg.valid_dilation_px > 0 and valid.any():
         dist, (ii, jj) = ndimage.distance_transform_edt(~valid, return_indices=True)
@@ -183,14 +183,66 @@ def _within_range(size_px: int, resolution_m: float, limit_m: float) -> np.ndarr
     return inside
 
 
-@nb.njit(cache=True, nogil=True)
-def _column_labels(pix, label_idx, z, num_pixels, ground, highest, index_to_id):
-    """Per pixel, the RELLIS id its voxels give by the rule, and whether any voxel fell in it.
+@dataclass(frozen=True)
+class Columns:
+    """The voxels of one scan grouped by pixel: pixel ``q`` holds voxels ``members[start[q]:start[q + 1]]``.
 
-    Majority: the most frequent label index (ties: the smallest). ``highest``: the highest
-    non-ground voxel (ties in height: the later one), else the majority of the ground voxels.
-    The voxels are grouped by pixel with a counting sort (stable: input order kept).
+    Attributes:
+        start: ``(P + 1,)`` int64 offsets into ``members`` (P pixels, row-major).
+        members: ``(K,)`` int64 voxel indices, each pixel's in input order.
+        label_idx: ``(K,)`` int64 label index (into :data:`INDEX_TO_ID`) of each voxel.
+        z: ``(K,)`` float32 radar-frame height of each voxel (m).
+        ground: ``(NUM_LABELS,)`` bool, which label indices are ground classes.
     """
+
+    start: np.ndarray
+    members: np.ndarray
+    label_idx: np.ndarray
+    z: np.ndarray
+    ground: np.ndarray
+
+
+@dataclass(frozen=True)
+class ProjectionRule:
+    """A registered rule: ``choose(columns) -> (P,)`` label index per pixel (any value where empty)."""
+
+    choose: Callable[[Columns], np.ndarray]
+    beam_only: bool = False
+
+
+#: rule name -> rule (``projection.rule``)
+RULES: dict[str, ProjectionRule] = {}
+
+
+def register_rule(name: str, *, beam_only: bool = False) -> Callable[[Callable[[Columns], np.ndarray]],
+                                                                      Callable[[Columns], np.ndarray]]:
+    """Register ``choose`` as the projection rule ``name`` (see the module docstring)."""
+    def add(choose: Callable[[Columns], np.ndarray]) -> Callable[[Columns], np.ndarray]:
+        if name in RULES:
+            raise ValueError(f"projection rule {name!r} is registered twice")
+        RULES[name] = ProjectionRule(choose, beam_only)
+        return choose
+    return add
+
+
+@register_rule("majority")
+@register_rule("beam", beam_only=True)
+def majority(columns: Columns) -> np.ndarray:
+    """The most frequent label of each column (ties: the smallest label index)."""
+    return _column_majority(columns.start, columns.members, columns.label_idx, NUM_LABELS)
+
+
+@register_rule("highest")
+@register_rule("beam_highest", beam_only=True)
+def highest(columns: Columns) -> np.ndarray:
+    """The highest non-ground voxel of each column (ties in height: the later one), else the
+    column's majority (then all its voxels are ground)."""
+    return _column_highest(columns.start, columns.members, columns.label_idx, columns.z, columns.ground, NUM_LABELS)
+
+
+@nb.njit(cache=True, nogil=True)
+def _group_by_pixel(pix, num_pixels):
+    """Counting sort of voxels by pixel (stable: input order kept): ``(start (P + 1,), members (K,))``."""
     n = pix.shape[0]
     start = np.zeros(num_pixels + 1, dtype=np.int64)
     for k in range(n):
@@ -202,29 +254,46 @@ def _column_labels(pix, label_idx, z, num_pixels, ground, highest, index_to_id):
     for k in range(n):
         members[fill[pix[k]]] = k
         fill[pix[k]] += 1
-    out = np.zeros(num_pixels, dtype=np.uint8)
-    support = np.zeros(num_pixels, dtype=np.bool_)
-    counts = np.zeros(len(index_to_id), dtype=np.int64)
-    for q in range(num_pixels):
+    return start, members
+
+
+@nb.njit(cache=True, nogil=True)
+def _majority_of(members, lo, hi, label_idx, counts):
+    """The most frequent label index of ``members[lo:hi]`` (ties: the smallest); ``counts`` is
+    zero on entry and on return."""
+    for m in range(lo, hi):
+        counts[label_idx[members[m]]] += 1
+    best, best_count = 0, 0
+    for i in range(len(counts)):
+        if counts[i] > best_count:  # strict: ties keep the smallest index
+            best, best_count = i, counts[i]
+        counts[i] = 0
+    return best
+
+
+@nb.njit(cache=True, nogil=True)
+def _column_majority(start, members, label_idx, num_labels):
+    out = np.zeros(start.shape[0] - 1, dtype=np.int64)
+    counts = np.zeros(num_labels, dtype=np.int64)
+    for q in range(out.shape[0]):
+        if start[q] < start[q + 1]:
+            out[q] = _majority_of(members, start[q], start[q + 1], label_idx, counts)
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _column_highest(start, members, label_idx, z, ground, num_labels):
+    out = np.zeros(start.shape[0] - 1, dtype=np.int64)
+    counts = np.zeros(num_labels, dtype=np.int64)
+    for q in range(out.shape[0]):
         lo, hi = start[q], start[q + 1]
-        if lo == hi:
-            continue
-        support[q] = True
-        if highest:
-            top = -1
-            for m in range(lo, hi):
-                k = members[m]
-                if not ground[label_idx[k]] and (top < 0 or z[k] >= z[top]):
-                    top = k
-            if top >= 0:
-                out[q] = index_to_id[label_idx[top]]
-                continue
+        top = -1
         for m in range(lo, hi):
-            counts[label_idx[members[m]]] += 1
-        best, best_count = 0, 0
-        for i in range(len(counts)):
-            if counts[i] > best_count:  # strict: ties keep the smallest index
-                best, best_count = i, counts[i]
-            counts[i] = 0
-        out[q] = index_to_id[best]
-    return out, support
+            k = members[m]
+            if not ground[label_idx[k]] and (top < 0 or z[k] >= z[top]):
+                top = k
+        if top >= 0:
+            out[q] = label_idx[top]
+        elif lo < hi:
+            out[q] = _majority_of(members, lo, hi, label_idx, counts)
+    return out

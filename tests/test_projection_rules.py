@@ -1,0 +1,86 @@
+"""Projection rules are plugins: every registered rule keeps the contract, and a new one is one
+registered function selected by ``projection.rule``."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from ross.datasets.labelgen import projection as P
+from ross.datasets.labelgen.dataset import generate_labels
+from ross.datasets.labelgen.synthetic import write_synthetic_sequence
+from ross.taxonomy import NAME_TO_ID
+from test_labelgen_pipeline import _cfg
+
+GRASS, BUSH, TREE, LOG = (NAME_TO_ID[n] for n in ("grass", "bush", "tree", "log"))
+
+
+def _column(*voxels: tuple[float, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Voxels (z, id) stacked on the column 4 m ahead of the radar (pixel row 7, col 8 of 16 x 1 m)."""
+    pts = np.array([[4.0, 0.0, z] for z, _ in voxels], np.float32).reshape(-1, 3)
+    return pts, np.array([i for _, i in voxels], np.uint8)
+
+
+def _label(rule: str, *voxels: tuple[float, int]) -> tuple[int, bool]:
+    cfg = P.ProjectionConfig.from_config({"rule": rule})
+    label, valid = P.label_image(*_column(*voxels), 16, 1.0, cfg)
+    hit = np.argwhere(valid)
+    assert len(hit) <= 1 and label[~valid].max(initial=0) == 0
+    return (int(label[tuple(hit[0])]), True) if len(hit) else (0, False)
+
+
+@pytest.mark.parametrize("rule", sorted(P.RULES))
+def test_every_rule_labels_a_column_with_one_of_its_voxels_and_nothing_else(rule):
+    voxels = [(-1.0, GRASS), (-0.9, GRASS), (0.0, BUSH), (0.05, LOG)]
+    lab, valid = _label(rule, *voxels)
+    assert valid and lab in {i for _, i in voxels}
+    assert _label(rule) == (0, False)  # no voxel, no label
+    assert _label(rule, (-1.0, GRASS)) == (GRASS, True)
+
+
+def test_the_four_rules_differ_where_they_should():
+    # a tree crown above the beam (elev > 1.8 deg at 4 m: z > 0.13 m) over grass and a bush
+    voxels = [(-1.0, GRASS), (-0.8, GRASS), (-0.7, GRASS), (0.0, BUSH), (2.0, TREE)]
+    assert _label("majority", *voxels)[0] == GRASS
+    assert _label("highest", *voxels)[0] == TREE
+    assert _label("beam", *voxels)[0] == GRASS
+    assert _label("beam_highest", *voxels)[0] == BUSH
+    # majority ties go to the smallest id; highest ties in height to the later voxel
+    assert _label("majority", (0.0, TREE), (0.0, BUSH))[0] == min(TREE, BUSH)
+    assert _label("highest", (0.0, TREE), (0.0, BUSH))[0] == BUSH
+
+
+@pytest.fixture
+def lowest_rule():
+    @P.register_rule("lowest_test")
+    def lowest(columns: P.Columns) -> np.ndarray:
+        out = np.zeros(len(columns.start) - 1, dtype=np.int64)
+        for q in np.flatnonzero(columns.start[1:] > columns.start[:-1]):
+            k = columns.members[columns.start[q]:columns.start[q + 1]]
+            out[q] = columns.label_idx[k[np.argmin(columns.z[k])]]
+        return out
+
+    yield "lowest_test"
+    del P.RULES["lowest_test"]
+
+
+def test_a_registered_rule_is_selected_by_name_and_runs_label_generation(lowest_rule, tmp_path):
+    assert _label(lowest_rule, (-1.0, GRASS), (2.0, TREE))[0] == GRASS
+    raw = tmp_path / "raw"
+    write_synthetic_sequence(raw / "seq_00", radar_scans=3, size_px=32)
+    labels = {}
+    for rule in (lowest_rule, "highest"):
+        out, _ = generate_labels(_cfg(raw, tmp_path / rule, projection={"rule": rule}))
+        with h5py.File(out / "seq_00.h5") as f:
+            labels[rule] = f["label"][()], f["valid"][()]
+    (low, low_valid), (high, high_valid) = labels[lowest_rule], labels["highest"]
+    np.testing.assert_array_equal(low_valid, high_valid)  # the same voxels, another choice among them
+    assert (low == GRASS).sum() > (high == GRASS).sum() > 0  # the ground under the boxes' tops
+    with pytest.raises(Exception, match="lowest_test"):
+        P.register_rule("lowest_test")(lambda c: c.start)
+
+
+def test_an_unknown_rule_is_refused_with_the_choices():
+    with pytest.raises(Exception, match="beam_highest"):
+        P.ProjectionConfig.from_config({"rule": "tallest"})
