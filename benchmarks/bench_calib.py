@@ -25,7 +25,7 @@ import numpy as np
 from ross.calib.pipeline import collect_stops, match_all, solve
 from ross.calib.refine import fit_energy_model, target_features
 from ross.config import compose
-from ross.geometry import invert, to_xyz_rpy
+from ross.geometry import to_xyz_rpy
 from ross.sensors.sequence_folder import SequenceFolder
 from ross.sim.sequence import VERSION as SIM_VERSION
 

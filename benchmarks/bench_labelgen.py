@@ -80,7 +80,8 @@ def bench_pipeline(raw: Path, workdir: Path, repeats: int = 3, grid: tuple[int, 
 
 def labelled_cloud(raw: Path, n_points: int) -> tuple[np.ndarray, np.ndarray]:
     """``n_points`` world-frame labelled points: the sequence's deskewed sweeps, repeated along x."""
-    from ross.datasets.labelgen.timing import Trajectory, deskew_to_world
+    from ross.datasets.labelgen.trajectory import Trajectory
+    from ross.datasets.labelgen.deskew import deskew_to_world
     from ross.datasets.sources import make_source
 
     src = make_source("twin", raw)
@@ -114,7 +115,7 @@ def floors_s(xyz: np.ndarray, lab: np.ndarray, voxel_m: float, repeats: int = 3)
     pass that packs every point's voxel key into an array allocated and touched beforehand."""
     import numba as nb
 
-    from ross.datasets.labelgen.voxels import ID_TO_INDEX, _pack
+    from ross.datasets.labelgen.voxel_keys import ID_TO_INDEX, pack_key
 
     @nb.njit(nogil=True)
     def read(xyz, labels):
@@ -127,7 +128,7 @@ def floors_s(xyz: np.ndarray, lab: np.ndarray, voxel_m: float, repeats: int = 3)
     @nb.njit(nogil=True)
     def keys_into(out, xyz, labels, lut, inv_voxel):
         for i in range(xyz.shape[0]):
-            key, _, _, _ = _pack(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel,
+            key, _, _, _ = pack_key(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel,
                                  np.int64(lut[labels[i]]))
             out[i] = key
 
@@ -147,7 +148,7 @@ def floors_s(xyz: np.ndarray, lab: np.ndarray, voxel_m: float, repeats: int = 3)
 
 
 def bench_vote(xyz: np.ndarray, lab: np.ndarray, repeats: int = 2) -> dict:
-    from ross.datasets.labelgen.voxels import voxel_vote
+    from ross.datasets.labelgen.vote import voxel_vote
 
     voxel_vote(xyz[:1000], lab[:1000])  # compile / load the numba cache
     times = []

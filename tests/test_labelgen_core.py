@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from ross.datasets.labelgen.projection import ProjectionConfig, label_image, voxels_in_radar_frame
-from ross.datasets.labelgen.timing import Trajectory, deskew_to_world, radar_trajectory
-from ross.datasets.labelgen.voxels import VoxelVote, reduce_points, voxel_vote
+from ross.datasets.labelgen.trajectory import Trajectory, radar_trajectory
+from ross.datasets.labelgen.deskew import deskew_to_world
+from ross.datasets.labelgen.vote import VoxelVote, reduce_points, voxel_vote
 from ross.geometry import from_xyz_rpy, invert
 from ross.sensors import lidar as lidar_io
 from ross.sensors.lidar import LidarScan
@@ -233,3 +234,15 @@ def test_motion_compensation_puts_a_reflector_where_the_stamp_pose_sees_it():
     assert np.hypot(compensated[0] - expected[0], compensated[1] - expected[1]) <= 0.75
     # the test can tell: that azimuth's own pose is a metre (4 px) from the stamp pose
     assert np.hypot(as_measured[0] - expected[0], as_measured[1] - expected[1]) >= 3
+
+
+def test_nearest_azimuth_wraps_and_breaks_ties_to_the_earlier_azimuth():
+    from ross.datasets.labelgen.azimuths import nearest_azimuth
+
+    az = np.array([0.1, 1.0, 2.0, 6.0])
+    assert nearest_azimuth(az, 1.4) == 1 and nearest_azimuth(az, 1.6) == 2
+    assert nearest_azimuth(az, 1.5) == 1  # a tie: the earlier one
+    assert nearest_azimuth(az, 6.25) == 0  # 0.1 + 2 pi is nearer than 6.0
+    assert nearest_azimuth(az, 0.05) == 0 and nearest_azimuth(az, 6.1) == 3
+    tie = (6.0 + 0.1 + 2 * np.pi) / 2 - 2 * np.pi  # midway across the wrap, below 0.1
+    assert nearest_azimuth(az, tie + 2 * np.pi) == 3  # the earlier one is the last azimuth

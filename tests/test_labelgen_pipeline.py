@@ -19,6 +19,7 @@ from ross.datasets.labelgen import pipeline as P
 from ross.datasets.labelgen.config import compose_labels, resolve_labels_config
 from ross.datasets.labelgen.dataset import generate_labels
 from ross.datasets.labelgen.fidelity import gate_failures, write_report
+from ross.datasets.labelgen.write import config_hash
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.datasets.sources.twin import TwinRecording
 from ross.errors import RossConfigError, RossDataError
@@ -375,6 +376,6 @@ def test_extrinsics_choice_nominal_truth_or_a_calibration_file(raw, tmp_path):
         radar_lidar_extrinsic(rec, {"extrinsics": "calibrated"})  # only data=twin resolves it
     # the file's content is part of a sequence's hash: a new calibration rebuilds the labels
     cfg = {"source": {"kind": "twin", "extrinsics": str(tmp_path / "est.yaml")}}
-    h1 = P.config_hash(cfg, rec)
+    h1 = config_hash(cfg, rec)
     (tmp_path / "est.yaml").write_text(f"T_radar_lidar: {from_xyz_rpy(-0.3, 0, 0.4, 0, 0, 0.06).tolist()}\n")
-    assert P.config_hash(cfg, rec) != h1
+    assert config_hash(cfg, rec) != h1

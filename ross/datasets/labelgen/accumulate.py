@@ -1,21 +1,34 @@
-"""One lidar sweep → distinct (voxel, label) pairs in the world frame, in one fused pass.
+"""Accumulation: labelled lidar sweeps → distinct (voxel, label) pairs in the world, then voxel maps.
 
 Per point (numba, no temporaries): reject non-returns (all-zero rows), points outside
 ``[min_range_m, max_range_m]`` and label 0; move the point by the lidar pose at its own time
 (deskew: one interpolated ``T_world_lidar`` per distinct time offset, e.g. per Ouster column);
 pack its voxel key. The keys then go through the bucketed reduction of
-:mod:`ross.datasets.labelgen.voxels`.
+:mod:`ross.datasets.labelgen.voxel_keys`.
+
+:class:`LabelledSweeps` reads, labels and checks a recording's sweeps and yields their pairs;
+:func:`accumulate_sequence` counts them all for one vote, :class:`WindowMaps` one map per radar scan of the
+sweeps within ``±W`` s of it (``accumulate.window_s``).
 """
 
 from __future__ import annotations
 
+from collections import deque
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any
+
 import numba as nb
 import numpy as np
 
-from ross.datasets.labelgen.timing import Trajectory
-from ross.datasets.labelgen.voxels import ID_TO_INDEX, XY_OFF, Z_OFF, _pack, _reduce, _vote_index, num_buckets
-from ross.errors import RossDataError
+from ross.datasets.labelgen.deskew import sweep_span_us
+from ross.datasets.labelgen.lidar_labels import make_labeller
+from ross.datasets.labelgen.trajectory import Trajectory
+from ross.datasets.labelgen.vote import VoxelMap, VoxelVote
+from ross.datasets.labelgen.voxel_keys import ID_TO_INDEX, XY_OFF, Z_OFF, pack_key, reduce_pairs, vote_index, num_buckets
+from ross.datasets.sources.base import Recording
+from ross.errors import RossConfigError, RossDataError
 from ross.sensors.lidar import LidarScan
+from ross.sensors.navtech import PolarScan
 
 _UNIT = np.empty(0, dtype=np.uint32)  # weights of one point each
 
@@ -34,7 +47,7 @@ def _sweep_keys(points, pose_idx, R, t, labels, lut, min_r2, max_r2, inv_voxel):
         if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
             nonfinite += 1
             continue
-        li = _vote_index(labels[i], lut)
+        li = vote_index(labels[i], lut)
         if li < 0:
             continue
         r2 = x * x + y * y + z * z
@@ -44,7 +57,7 @@ def _sweep_keys(points, pose_idx, R, t, labels, lut, min_r2, max_r2, inv_voxel):
         wx = R[k, 0, 0] * x + R[k, 0, 1] * y + R[k, 0, 2] * z + t[k, 0]
         wy = R[k, 1, 0] * x + R[k, 1, 1] * y + R[k, 1, 2] * z + t[k, 1]
         wz = R[k, 2, 0] * x + R[k, 2, 1] * y + R[k, 2, 2] * z + t[k, 2]
-        key, ax, ay, az = _pack(wx * inv_voxel, wy * inv_voxel, wz * inv_voxel, li)
+        key, ax, ay, az = pack_key(wx * inv_voxel, wy * inv_voxel, wz * inv_voxel, li)
         if key == -1:
             bad = i
             break
@@ -103,5 +116,83 @@ def sweep_pairs(scan: LidarScan, labels: np.ndarray, trajectory: Trajectory, vox
     if bad >= 0:
         raise RossDataError(f"{where}: point {bad} maps outside the voxel map's range "
                             f"(±{XY_OFF * voxel_m:.0f} m horizontally, ±{Z_OFF * voxel_m:.0f} m vertically)")
-    pk, pc, ps = _reduce(keys, _UNIT, frac, 4, num_buckets(len(keys)), False)
+    pk, pc, ps = reduce_pairs(keys, _UNIT, frac, 4, num_buckets(len(keys)), False)
     return pk, pc, ps, int(used)
+
+
+class LabelledSweeps:
+    """Labelled sweeps in world coordinates, with the input checks of the accumulation stage."""
+
+    def __init__(self, rec: Recording, cfg: Mapping[str, Any], traj: Trajectory) -> None:
+        self.rec, self.traj = rec, traj
+        acc = cfg.get("accumulate") or {}
+        self.min_range = float(acc.get("min_range_m", 1.0))
+        self.max_range = float(acc.get("max_range_m", 80.0))
+        self.drop_nonfinite = bool(acc.get("drop_nonfinite", False))
+        self.voxel_m = float(acc.get("voxel_m", 0.2))
+        self.labeller = make_labeller(cfg.get("lidar_labels") or {"kind": "file"})
+        self.skipped = 0
+
+    def __call__(self) -> Iterator[tuple[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]]:
+        """Yields ``((t0_us, t1_us), (pair_keys, counts, frac_sums))`` of the sweeps inside the trajectory."""
+        for scan in self.rec.lidar_scans():
+            where = f"sequence {self.rec.name}: lidar sweep {scan.stamp_us} us"
+            if len(scan.points) == 0:
+                raise RossDataError(f"{where}: empty scan (no points)")
+            labels = self.labeller(scan, where)
+            if len(labels) != len(scan.points):
+                raise RossDataError(f"{where}: {len(labels)} labels for {len(scan.points)} points")
+            span = sweep_span_us(scan)
+            if not self.traj.covers(*span):
+                self.skipped += 1
+                continue
+            pk, pc, ps, used = sweep_pairs(scan, labels, self.traj, self.voxel_m, self.min_range, self.max_range,
+                                           self.drop_nonfinite, where)
+            if used == 0 and not np.any(scan.returns()):
+                raise RossDataError(f"{where}: empty scan (no returns)")
+            yield span, (pk, pc, ps)
+
+
+def accumulate_sequence(sweeps: Iterator[tuple[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]],
+                        voxel_m: float, on_sweep: Callable[[], None] | None = None) -> tuple[VoxelVote, int]:
+    """All ``sweeps`` (from :class:`LabelledSweeps`) counted into one :class:`VoxelVote`, and how
+    many there were; ``on_sweep()`` is called after each."""
+    vote = VoxelVote(voxel_m)
+    count = 0
+    for _, pairs in sweeps:
+        vote.add_pairs(*pairs)
+        count += 1
+        if on_sweep is not None:
+            on_sweep()
+    return vote, count
+
+
+class WindowMaps:
+    """Per radar scan, the voxel map of the sweeps overlapping ``[t - W, t + W]`` (one pass)."""
+
+    def __init__(self, sweeps: Iterator, window_s: float, voxel_m: float, min_points: int) -> None:
+        if not window_s > 0:
+            raise RossConfigError(f"accumulate.window_s={window_s}; expected a positive number of seconds or null")
+        self.sweeps, self.w_us = sweeps, int(window_s * 1e6)
+        self.voxel_m, self.min_points = voxel_m, min_points
+        self.held: deque[tuple[tuple[int, int], np.ndarray, np.ndarray, np.ndarray]] = deque()
+        self.done = False
+        self.count = 0
+
+    def __call__(self, scan: PolarScan) -> VoxelMap:
+        t0, t1 = scan.stamp_us - self.w_us, scan.stamp_us + self.w_us
+        while not self.done and (not self.held or self.held[-1][0][0] <= t1):
+            try:
+                span, pairs = next(self.sweeps)
+            except StopIteration:
+                self.done = True
+                break
+            self.count += 1
+            self.held.append((span, *pairs))
+        while self.held and self.held[0][0][1] < t0:
+            self.held.popleft()
+        vote = VoxelVote(self.voxel_m)
+        for span, keys, counts, sums in self.held:
+            if span[1] >= t0 and span[0] <= t1:
+                vote.add_pairs(keys, counts, sums)
+        return vote.vote(min_points=self.min_points, tile_vox=0)

@@ -22,7 +22,8 @@ from typing import Any, Iterator
 
 from ross.datasets.h5format import validate_sequence_file
 from ross.datasets.labelgen.config import resolve_labels_config
-from ross.datasets.labelgen.pipeline import SequenceStats, config_hash, process_sequence
+from ross.datasets.labelgen.pipeline import SequenceStats, process_sequence
+from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
 from ross.errors import RossConfigError, RossDataError, RossError

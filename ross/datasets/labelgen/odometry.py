@@ -5,7 +5,7 @@
   (``t_s tx ty tz qx qy qz qw``) or stamped (``t_us`` + 12) trajectory, e.g. FAST-LIO2's output.
 * ``kiss_icp``: KISS-ICP on the recording's sweeps, deskewing with the real per-point times.
 
-Every back-end returns a :class:`~ross.datasets.labelgen.timing.Trajectory` of the *lidar* frame.
+Every back-end returns a :class:`~ross.datasets.labelgen.trajectory.Trajectory` of the *lidar* frame.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ross.datasets.labelgen.timing import Trajectory
+from ross.datasets.labelgen.trajectory import Trajectory
 from ross.datasets.sources.base import Recording, file_fingerprint
 from ross.errors import RossConfigError, RossDataError
 from ross.geometry import absolute_trajectory_error, relative_pose_error

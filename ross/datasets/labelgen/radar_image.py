@@ -9,10 +9,15 @@ azimuth nearest to ``q``'s angle), so the image shows the scene as seen from the
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numba as nb
 import numpy as np
 
-from ross.datasets.labelgen.timing import Trajectory
+from ross.datasets.labelgen.azimuths import nearest_azimuth
+from ross.datasets.labelgen.trajectory import Trajectory
+from ross.datasets.sources.base import Recording
+from ross.errors import RossDataError
 from ross.geometry import invert
 from ross.sensors.navtech import PolarScan, PolarToCartesian, grid_coordinates, remap_polar
 
@@ -45,36 +50,21 @@ class RadarImager:
 
 
 @nb.njit(cache=True, nogil=True)
-def _wrapped_distance(a: float, b: float) -> float:
-    """|a - b| on the circle (rad, in [0, pi]) of angles ``a, b`` in [0, 2pi]."""
-    d = abs(a - b)
-    return 2.0 * np.pi - d if d > np.pi else d
-
-
-@nb.njit(cache=True, nogil=True)
 def _compensated_maps(x, y, angle, az_sorted, rel, range_offset_m, resolution_m, max_range_m):
     """``cv2.remap`` tables (as :func:`ross.sensors.navtech.polar_sample_maps`) of the pixels at
     ``x, y`` (angles ``angle`` in [0, 2pi)), each moved by ``rel`` of the azimuth nearest its angle
-    (on the circle; ties: the next one)."""
+    (:func:`~ross.datasets.labelgen.azimuths.nearest_azimuth`)."""
     n = x.shape[0]
     na = az_sorted.shape[0]
     two_pi = 2.0 * np.pi
     az_ext = np.empty(na + 1)
     az_ext[:na] = az_sorted
     az_ext[na] = az_sorted[0] + two_pi
-    # searchsorted by table: first[b] = first sorted azimuth >= the start of angle bin b
-    nbins = 4 * na
-    first = np.searchsorted(az_sorted, np.arange(nbins + 1) * (two_pi / nbins))
     cols = np.empty(n, dtype=np.float32)
     rows = np.empty(n, dtype=np.float32)
     for p in range(n):
         a = angle[p]
-        j = first[min(int(a * (nbins / two_pi)), nbins)]
-        while j < na and az_sorted[j] < a:
-            j += 1
-        j %= na
-        jm = (j - 1) % na
-        k = jm if _wrapped_distance(a, az_sorted[jm]) < _wrapped_distance(a, az_sorted[j]) else j
+        k = nearest_azimuth(az_sorted, a)
         px = rel[k, 0, 0] * x[p] + rel[k, 0, 1] * y[p] + rel[k, 0, 3]
         py = rel[k, 1, 0] * x[p] + rel[k, 1, 1] * y[p] + rel[k, 1, 3]
         r = np.sqrt(px * px + py * py)
@@ -95,3 +85,18 @@ def _compensated_maps(x, y, angle, az_sorted, rel, range_offset_m, resolution_m,
         rows[p] = row
         cols[p] = -10.0 if r > max_range_m else (r - range_offset_m) / resolution_m - 0.5
     return cols, rows
+
+
+def checked_radar_scans(rec: Recording) -> Iterator[PolarScan]:
+    """Radar scans with the input checks: non-empty, a constant azimuth count, finite times."""
+    count = None
+    for scan in rec.radar_scans():
+        where = f"sequence {rec.name}: radar scan {scan.stamp_us if scan.num_azimuths else '?'} us"
+        if scan.power.size == 0:
+            raise RossDataError(f"{where}: empty scan (no azimuths or no range bins)")
+        if count is None:
+            count = scan.num_azimuths
+        elif scan.num_azimuths != count:
+            raise RossDataError(f"{where}: {scan.num_azimuths} azimuths, earlier scans have {count}; "
+                                "the azimuth count of a sequence must not change")
+        yield scan

@@ -1,4 +1,4 @@
-"""Time: trajectories queried at any time, per-point deskewing, which sweeps matter for a scan.
+"""Trajectories: ``T_world_<sensor>(t)`` queried at any time, and the radar's from the lidar's.
 
 A :class:`Trajectory` holds ``T_world_<sensor>`` samples at increasing ``t_us`` and interpolates
 them (slerp + linear, :func:`ross.geometry.interpolate_poses`) over the bracketing samples only,
@@ -14,7 +14,6 @@ from scipy.spatial.transform import Rotation
 
 from ross.errors import RossDataError
 from ross.geometry import interpolate_poses, invert
-from ross.sensors.lidar import LidarScan
 
 
 @dataclass
@@ -68,29 +67,3 @@ class Trajectory:
 def radar_trajectory(lidar: Trajectory, T_radar_lidar: np.ndarray) -> Trajectory:
     """``T_world_radar(t) = T_world_lidar(t) @ inv(T_radar_lidar)``."""
     return lidar.compose_right(invert(T_radar_lidar))
-
-
-def deskew_to_world(scan: LidarScan, trajectory: Trajectory, mask: np.ndarray | None = None) -> np.ndarray:
-    """World-frame xyz ``(K, 3)`` float64 of the scan's points (``mask`` selects them).
-
-    Each point is moved by the lidar pose at its own time ``stamp_us + time_offset_us``
-    (exactly: one interpolated pose per distinct time offset, e.g. per Ouster column).
-    """
-    xyz = scan.points[:, :3]
-    offsets = scan.time_offset_us
-    if mask is not None:
-        xyz, offsets = xyz[mask], offsets[mask]
-    if len(xyz) == 0:
-        return np.zeros((0, 3))
-    uniq, inverse = np.unique(offsets, return_inverse=True)
-    poses = trajectory.at(scan.stamp_us + uniq.astype(np.int64))
-    R = poses[inverse, :3, :3]
-    t = poses[inverse, :3, 3]
-    return np.einsum("nij,nj->ni", R, xyz.astype(np.float64)) + t
-
-
-def sweep_span_us(scan: LidarScan) -> tuple[int, int]:
-    """First and last point time of a sweep (us)."""
-    if len(scan.time_offset_us) == 0:
-        return scan.stamp_us, scan.stamp_us
-    return scan.stamp_us + int(scan.time_offset_us.min()), scan.stamp_us + int(scan.time_offset_us.max())
