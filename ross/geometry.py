@@ -31,14 +31,15 @@ def to_xyz_rpy(T: np.ndarray) -> np.ndarray:
 
 
 def invert(T: np.ndarray) -> np.ndarray:
-    """Inverse of a rigid transform (one or a stack ``(..., 4, 4)``)."""
-    R = T[..., :3, :3]
-    t = T[..., :3, 3]
+    """Inverse of a rigid transform: SE(3) ``(..., 4, 4)`` or SE(2) ``(..., 3, 3)``, one or a stack."""
+    d = T.shape[-1] - 1
+    R = T[..., :d, :d]
+    t = T[..., :d, d]
     out = np.zeros_like(T, dtype=np.float64)
     Rt = np.swapaxes(R, -1, -2)
-    out[..., :3, :3] = Rt
-    out[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, t)
-    out[..., 3, 3] = 1.0
+    out[..., :d, :d] = Rt
+    out[..., :d, d] = -np.einsum("...ij,...j->...i", Rt, t)
+    out[..., d, d] = 1.0
     return out
 
 

@@ -30,6 +30,15 @@ def test_invert_and_transform_points_roundtrip() -> None:
     np.testing.assert_allclose(to_xyz_rpy(T), [1.0, -2.0, 0.5, 0.1, -0.2, 1.3], atol=1e-12)
 
 
+def test_invert_takes_se2_and_stacks() -> None:
+    c, s = np.cos(0.7), np.sin(0.7)
+    T2 = np.array([[c, -s, 3.0], [s, c, -1.0], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(invert(T2) @ T2, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(invert(T2)[:2, 2], -T2[:2, :2].T @ T2[:2, 2], atol=1e-12)
+    stack = np.stack([from_xyz_rpy(1.0, 2.0, 3.0, 0.1, 0.2, 0.3), np.eye(4)])
+    np.testing.assert_allclose(invert(stack) @ stack, np.stack([np.eye(4)] * 2), atol=1e-12)
+
+
 def test_naming_convention_maps_from_into() -> None:
     # T_radar_lidar maps lidar points into the radar frame: a lidar 1 m behind the radar
     # sees the radar's origin at x = +1 in its own frame.

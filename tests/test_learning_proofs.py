@@ -272,7 +272,7 @@ def test_tiny_net_overfits_ch3_samples_through_warp_and_augmentation(probe, one_
 
 WRONG_WARPS = {
     # T_cur_prev used as T_prev_cur: the previous scans move the wrong way
-    "inverse": ("invert_se2", lambda T: T),
+    "inverse": ("invert", lambda T: T if T.shape[-1] == 3 else invert(T)),
     # channels stacked as recorded, not warped into scan t's grid
     "none": ("planar", lambda T: np.eye(3)),
 }

@@ -250,7 +250,7 @@ class RadarSegDataset(Dataset):
                 src_from_dst = S
             else:
                 T_cur_prev = planar(invert(poses[t]) @ poses[s])
-                src_from_dst = invert_se2(T_cur_prev) @ S
+                src_from_dst = invert(T_cur_prev) @ S
             M = pixel_warp(src_from_dst, size, self.resolution_m)
             raw = block[s - lo]
             if is_identity(M):
@@ -277,15 +277,6 @@ class RadarSegDataset(Dataset):
             "sequence": self.infos[fi].sequence,
             "index": t,
         }
-
-
-def invert_se2(T: np.ndarray) -> np.ndarray:
-    """Inverse of a 3x3 SE(2) matrix."""
-    R, t = T[:2, :2], T[:2, 2]
-    out = np.eye(3)
-    out[:2, :2] = R.T
-    out[:2, 2] = -R.T @ t
-    return out
 
 
 # ----------------------------------------------------------------------------- split statistics

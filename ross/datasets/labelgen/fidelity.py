@@ -23,6 +23,7 @@ import cv2
 import h5py
 import numpy as np
 
+from ross.analysis.metrics import per_class_acc, per_class_iou
 from ross.fileio import write_png, write_text
 from ross.taxonomy import (
     BUSHES,
@@ -51,12 +52,11 @@ def confusion(label: np.ndarray, truth: np.ndarray, valid: np.ndarray, remap: np
 def scores(M: np.ndarray, names: Sequence[str], covered: int, truth_pixels: int) -> dict[str, Any]:
     """Agreement, per-class IoU/acc/coverage from a confusion matrix ``M[true, gen]``."""
     k = len(names)
+    square = np.vstack([M, np.zeros((1, k + 1), M.dtype)])  # no truth pixel is "outside the merge"
+    iou, acc = per_class_iou(square)[:k], per_class_acc(square)[:k]
     diag = np.diag(M[:, :k]).astype(np.float64)
     rows = M.sum(axis=1).astype(np.float64)
     cols = M[:, :k].sum(axis=0).astype(np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        iou = diag / (rows + cols - diag)
-        acc = diag / rows
     total = M.sum()
     return {  # headline first: per-class IoU and mIoU; agreement only beside them
         "iou": {n: _f(v) for n, v in zip(names, iou)},
