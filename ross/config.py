@@ -33,8 +33,16 @@ def register_resolvers() -> None:
         _register("ross_root", lambda: str(CONF_DIR.parent))
 
 
+def config_root(config_name: str) -> Path:
+    """The Hydra config root of a program: ``conf/<name>/`` when it holds ``<name>.yaml`` (a program
+    with its own groups: ``labels``, ``sim``), else ``conf/`` (training and the small commands)."""
+    own = CONF_DIR / config_name
+    return own if (own / f"{config_name}.yaml").is_file() else CONF_DIR
+
+
 def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
-    """Compose ``conf/<config_name>.yaml`` with command-line style ``overrides``."""
+    """Compose the program config ``config_name`` (see :func:`config_root`) with command-line
+    style ``overrides``."""
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
@@ -42,7 +50,7 @@ def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
     register_resolvers()
     if GlobalHydra.instance().is_initialized():
         GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF_DIR), **HYDRA_VERSION_BASE):
+    with initialize_config_dir(config_dir=str(config_root(config_name)), **HYDRA_VERSION_BASE):
         return hydra_compose(config_name=config_name, overrides=list(overrides or []))
 
 

@@ -124,3 +124,34 @@ def test_optuna_sweep_config() -> None:
         cfg = hydra_compose("train", ["hparams_search=optuna", "data.root=/d"], return_hydra_config=True)
     assert cfg.optimized_metric == "val/mIoU"
     assert cfg.hydra.sweeper.direction == "maximize" and "optimizer.lr" in cfg.hydra.sweeper.params
+
+
+def test_each_program_has_its_own_config_root_and_groups() -> None:
+    from ross.config import config_root
+
+    assert config_root("train") == CONF_DIR and config_root("labels") == CONF_DIR / "labels"
+    assert config_root("sim") == CONF_DIR / "sim"
+    # the twin's presets and the label groups are not training groups
+    assert not (CONF_DIR / "preset").exists() and not (CONF_DIR / "labels.yaml").exists()
+    assert {p.name for p in (CONF_DIR / "labels").iterdir() if p.is_dir()} == {"source", "odometry", "lidar_labels",
+                                                                             "projection"}
+    assert compose("sim", ["preset=quick", "out_dir=x"]).preset_name == "quick"
+
+
+def test_the_data_configs_generate_node_is_the_labels_config_composed_by_hydra(tmp_path) -> None:
+    from omegaconf import OmegaConf
+
+    from ross.datasets.labelgen.config import compose_labels, require_complete
+
+    data = OmegaConf.to_container(compose("train", ["data=twin", f"paths.data_dir={tmp_path}",
+                                                    "labels/odometry@data.generate.odometry=kiss_icp",
+                                                    "data.generate.projection.valid_dilation_px=2"]).data,
+                                  resolve=True)
+    alone = compose_labels([f"raw_dir={tmp_path}", f"out_dir={tmp_path}", "odometry=kiss_icp",
+                            "projection.valid_dilation_px=2", "source.extrinsics=calibrated"])
+    node = require_complete(data["generate"])
+    assert set(node) == set(alone)
+    for key in ("source", "odometry", "lidar_labels", "projection", "accumulate", "radar", "grid", "report"):
+        assert node[key] == alone[key], key
+    with pytest.raises(Exception, match="lacks projection"):
+        require_complete({k: v for k, v in node.items() if k != "projection"})

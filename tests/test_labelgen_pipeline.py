@@ -16,7 +16,7 @@ import yaml
 from ross.datasets.h5format import validate_sequence_file
 from ross.datasets.labelgen import ensure_dataset
 from ross.datasets.labelgen import pipeline as P
-from ross.datasets.labelgen.config import compose_labels, resolve_labels_config
+from ross.datasets.labelgen.config import compose_labels
 from ross.datasets.labelgen.dataset import generate_labels
 from ross.datasets.labelgen.fidelity import gate_failures, write_report
 from ross.datasets.labelgen.write import config_hash
@@ -24,6 +24,7 @@ from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.datasets.sources.twin import TwinRecording
 from ross.errors import RossConfigError, RossDataError
 from ross.fileio import write_yaml
+from labelgen_fixtures import labels_config as _cfg
 
 
 @pytest.fixture(scope="module")
@@ -47,12 +48,6 @@ WINDOW_GATES = {"min_iou": {"ground": 0.98, "bushes": 0.75, "obstacles": 0.20}, 
 def labelled(raw, tmp_path_factory) -> tuple[Path, dict]:
     """The default pipeline's output folder for ``raw`` and its summary (built once)."""
     return generate_labels(_cfg(raw, tmp_path_factory.mktemp("labelled") / "h5"))
-
-
-def _cfg(raw: Path, out: Path, **extra) -> dict:
-    node = {"raw_dir": str(raw), "out_dir": str(out), "workers": 1, "progress": False}
-    node.update(extra)
-    return resolve_labels_config(node)
 
 
 def _listing(out: Path) -> list[str]:

@@ -13,9 +13,9 @@ import h5py
 import pytest
 
 from ross.datasets.h5format import validate_sequence_file
-from ross.datasets.labelgen.config import resolve_labels_config
 from ross.datasets.labelgen.dataset import ensure_dataset_resolved
 from ross.datasets.labelgen.fidelity import gate_failures
+from labelgen_fixtures import labels_config as _cfg
 
 # Fidelity gates (cls3, valid pixels, void excluded): per-class IoU and mIoU, each a margin below
 # what the pipeline measured (in the comment beside it). Agreement stays in the report, beside.
@@ -36,10 +36,8 @@ def twin_root(tmp_path_factory, twin_quick):
 
 
 def _run(root, preset, name, **extra):
-    node = {"raw_dir": str(root / preset / "raw"), "out_dir": str(root / preset / name), "workers": 2,
-            "progress": False, "sim": {"preset": preset, "seed": 0}}
-    node.update(extra)
-    out, summary = ensure_dataset_resolved(resolve_labels_config(node))
+    out, summary = ensure_dataset_resolved(_cfg(root / preset / "raw", root / preset / name, workers=2,
+                                                sim={"preset": preset, "seed": 0}, **extra))
     return out, summary, json.loads((out / "labels_report.json").read_text())
 
 

@@ -11,7 +11,7 @@ from ross.datasets.labelgen import projection as P
 from ross.datasets.labelgen.dataset import generate_labels
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.taxonomy import NAME_TO_ID
-from test_labelgen_pipeline import _cfg
+from labelgen_fixtures import labels_config as _cfg
 
 GRASS, BUSH, TREE, LOG = (NAME_TO_ID[n] for n in ("grass", "bush", "tree", "log"))
 

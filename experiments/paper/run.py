@@ -29,7 +29,7 @@ from ross.fileio import write_text
 
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, st.StudySettings]:
     p = argparse.ArgumentParser(prog="experiments/paper/run.py", description=__doc__.splitlines()[0])
-    p.add_argument("--preset", default="study", help="twin preset (conf/preset/<name>.yaml); default study")
+    p.add_argument("--preset", default="study", help="twin preset (conf/sim/preset/<name>.yaml); default study")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="training seeds (default 0 1 2)")
     p.add_argument("--recipe", default="study_cpu",
                    help="conf/experiment/<recipe>.yaml for every training; 'none' = the default config")

@@ -254,9 +254,9 @@ def format_plan(steps: Sequence[Step]) -> str:
 
 def check_settings(settings: StudySettings) -> None:
     """Refuse a preset or recipe that has no config file, naming the ones there are."""
-    if not (CONF_DIR / "preset" / f"{settings.preset}.yaml").is_file():
-        have = ", ".join(sorted(p.stem for p in (CONF_DIR / "preset").glob("*.yaml")))
-        raise RossConfigError(f"--preset {settings.preset}: no conf/preset/{settings.preset}.yaml; presets: {have}")
+    if not (CONF_DIR / "sim" / "preset" / f"{settings.preset}.yaml").is_file():
+        have = ", ".join(sorted(p.stem for p in (CONF_DIR / "sim" / "preset").glob("*.yaml")))
+        raise RossConfigError(f"--preset {settings.preset}: no conf/sim/preset/{settings.preset}.yaml; presets: {have}")
     if settings.recipe and not (CONF_DIR / "experiment" / f"{settings.recipe}.yaml").is_file():
         have = ", ".join(sorted(p.stem for p in (CONF_DIR / "experiment").glob("*.yaml")))
         raise RossConfigError(f"--recipe {settings.recipe}: no conf/experiment/{settings.recipe}.yaml; "

@@ -700,7 +700,7 @@ def _data_section(ctx: ReadmeContext) -> list[str]:
     d = ctx.data
     if not d:
         return lines + [f"Twin preset `{ctx.preset}`: no HDF5 folder yet.", ""]
-    lines.append(f"Twin preset `{ctx.preset}` (`conf/preset/{ctx.preset}.yaml`), labels generated from the "
+    lines.append(f"Twin preset `{ctx.preset}` (`conf/sim/preset/{ctx.preset}.yaml`), labels generated from the "
                  f"twin's LIDAR (`{d['h5_dir']}`).")
     lines += ["", "| Split | Sequences | Scans | Grid | Valid pixels | Ground | Bushes | Obstacles |",
               "|---|---:|---:|---|---:|---:|---:|---:|"]

@@ -28,11 +28,11 @@ RUN_ONLY = ("out_dir", "overwrite", "preview", "export", "workers", "progress")
 
 
 def presets() -> list[str]:
-    return sorted(p.stem for p in (CONF_DIR / "preset").glob("*.yaml"))
+    return sorted(p.stem for p in (CONF_DIR / "sim" / "preset").glob("*.yaml"))
 
 
 def load_config(overrides: Sequence[str]) -> DictConfig:
-    """Compose ``conf/sim.yaml`` with Hydra overrides; a clear error for bad ones."""
+    """Compose ``conf/sim/sim.yaml`` with Hydra overrides; a clear error for bad ones."""
     for o in overrides:
         if o.startswith("preset=") and o.split("=", 1)[1] not in presets():
             raise RossConfigError(f"unknown preset {o.split('=', 1)[1]!r}; expected one of {presets()}")

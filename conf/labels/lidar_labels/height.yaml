@@ -1,4 +1,3 @@
-# @package lidar_labels
 # The model-free height baseline (no network): ground_id below ground_z_m (lidar frame), else
 # obstacle_id; no-return points void.   ross labels ... lidar_labels=height
 kind: model

@@ -1,4 +1,3 @@
-# @package lidar_labels
 # Per-point RELLIS-3D ids predicted by a trained LIDAR segmentation checkpoint (train_lidar.py):
 #   ross labels ... lidar_labels=model lidar_labels.ckpt=outputs/train_lidar/runs/<run>/checkpoints/last.ckpt
 # (the checkpoint's size and time are part of the output files' freshness hash). Any other model:
@@ -11,9 +10,9 @@ threads: null       # torch CPU threads (null: torch's default; 1 on cores share
 beyond_grid: void   # points beyond the network's rho_range: void (they do not vote) or clip (border cells' label)
 model:
   _target_: ross.models.lidar_inference.load_point_labeller
-  ckpt: ${lidar_labels.ckpt}
-  device: ${lidar_labels.device}
-  threads: ${lidar_labels.threads}
-  beyond_grid: ${lidar_labels.beyond_grid}
+  ckpt: ${..ckpt}
+  device: ${..device}
+  threads: ${..threads}
+  beyond_grid: ${..beyond_grid}
   batch_size: 1     # label generation labels one sweep at a time
   progress: false   # label generation draws its own progress bars

@@ -1,4 +1,3 @@
-# @package odometry
 # KISS-ICP (kiss-icp package) on the sweeps, deskewing with the real per-point times.
 kind: kiss_icp
 max_range_m: 100.0

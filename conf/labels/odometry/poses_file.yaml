@@ -1,4 +1,3 @@
-# @package odometry
 # A trajectory file per sequence, e.g. FAST-LIO2's output. Placeholders: {raw_dir}, {sequence}.
 kind: poses_file
 path: "{raw_dir}/{sequence}/poses.txt"

@@ -1,3 +1,2 @@
-# @package odometry
 # The twin's true lidar trajectory (truth/poses_lidar.txt).
 kind: truth

@@ -1,4 +1,3 @@
-# @package source
 # <raw_dir>/<sequence>/{radar/<t_us>.png (Oxford/Boreas 8-bit or ross16), lidar/<t_us>.bin, labels/<t_us>.label, calib.yaml}
 kind: folder
 extrinsics: nominal          # nominal = the calib file as given; or the path of a calib file (ross calib out=FILE)

@@ -1,4 +1,3 @@
-# @package source
 # ROS 1 (.bag) / ROS 2 (folder) bags in raw_dir, one per sequence; calib.yaml inside/beside each bag.
 kind: rosbag
 extrinsics: nominal          # nominal = the calib file as given; or the path of a calib file (ross calib out=FILE)

@@ -3,7 +3,7 @@
     ross labels source=<twin|rosbag|folder> raw_dir=DIR out_dir=DIR \\
         odometry=<truth|kiss_icp|poses_file> lidar_labels=<file|model> projection=<rule> [overrides]
 
-Hydra overrides of ``conf/labels.yaml``. With ``source=twin`` and ``sim.preset=...`` a missing
+Hydra overrides of ``conf/labels/labels.yaml``. With ``source=twin`` and ``sim.preset=...`` a missing
 raw folder is generated first (as the data module does).
 """
 

@@ -1,14 +1,9 @@
-"""The label-generation config: ``conf/labels.yaml`` and its groups under ``conf/labels/``.
+"""The label-generation config: ``conf/labels/labels.yaml`` and its groups beside it, composed by Hydra.
 
-Two ways in, one result (a plain dict):
-
-* ``ross labels key=value group=option ...`` composes with Hydra (:func:`compose_labels`);
-  the short group names ``source``, ``odometry``, ``lidar_labels`` and ``projection`` are
-  translated to their ``labels/<group>`` paths.
-* ``ensure_dataset(node)`` (the data module's ``generate`` node) fills what the node leaves out
-  from the same files without Hydra (:func:`resolve_labels_config`), since it runs inside a
-  Hydra application: a group given as a string names its option file; a mapping is merged over
-  the default option.
+``ross labels key=value group=option ...`` composes it with ``conf/labels/`` as the config root
+(:func:`compose_labels`); a training data config includes the same file as its ``generate`` node
+(``- /labels@generate: labels`` in ``conf/data/twin.yaml``), so both arrive complete and equal in
+shape. :func:`require_complete` checks a node handed over by code.
 """
 
 from __future__ import annotations
@@ -18,80 +13,42 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from ross.config import CONF_DIR, compose, register_resolvers
 from ross.errors import RossConfigError
 
+#: the config groups of label generation (folders of conf/labels/)
 GROUPS = ("source", "odometry", "lidar_labels", "projection")
-
-
-def translate_overrides(argv: Sequence[str]) -> list[str]:
-    """``source=twin`` → ``labels/source=twin`` for the label groups; other overrides unchanged."""
-    out = []
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        bare = key.lstrip("+~")
-        if sep and bare in GROUPS:
-            out.append(f"{key[: len(key) - len(bare)]}labels/{bare}={value}")
-        else:
-            out.append(arg)
-    return out
+#: what a complete label-generation config holds besides its groups
+REQUIRED = ("raw_dir", "out_dir", "accumulate", "radar", "grid", "report")
 
 
 def compose_labels(argv: Sequence[str]) -> dict[str, Any]:
-    """The resolved config of ``ross labels`` with command-line overrides."""
+    """The resolved config of ``ross labels`` with command-line overrides (one clear error)."""
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
+    from ross.config import compose
+
     try:
-        cfg = compose("labels", translate_overrides(argv))
+        cfg = compose("labels", list(argv))
     except (HydraException, OmegaConfBaseException) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise RossConfigError(f"ross labels {' '.join(argv)}: {first}") from None
-    return _to_plain(cfg)
+    return to_plain(cfg)
 
 
-def _group_defaults() -> dict[str, str]:
-    base = OmegaConf.load(CONF_DIR / "labels.yaml")
-    choices: dict[str, str] = {}
-    for entry in base.get("defaults", []):
-        if isinstance(entry, (dict, DictConfig)):
-            for k, v in entry.items():
-                if str(k).startswith("labels/"):
-                    choices[str(k).split("/", 1)[1]] = str(v)
-    return choices
-
-
-def _group_file(group: str, option: str) -> DictConfig:
-    path = CONF_DIR / "labels" / group / f"{option}.yaml"
-    if not path.is_file():
-        have = sorted(p.stem for p in (CONF_DIR / "labels" / group).glob("*.yaml"))
-        raise RossConfigError(f"{group}={option!r}: no {path}; options: {', '.join(have)}")
-    cfg = OmegaConf.load(path)
-    cfg.pop("defaults", None)
+def require_complete(node: Mapping[str, Any], where: str = "data.generate") -> dict[str, Any]:
+    """``node`` as a plain dict, or a clear error naming what a composed labels config would hold."""
+    cfg = to_plain(node)
+    missing = [k for k in GROUPS if not isinstance(cfg.get(k), Mapping)] + [k for k in REQUIRED if k not in cfg]
+    if missing:
+        raise RossConfigError(f"{where} lacks {', '.join(missing)}: it must be a composed labels config "
+                              "(conf/labels/labels.yaml, e.g. `- /labels@generate: labels` in a data config, "
+                              "or ross.datasets.labelgen.config.compose_labels)")
     return cfg
 
 
-def resolve_labels_config(node: Mapping[str, Any]) -> dict[str, Any]:
-    """``conf/labels.yaml`` with ``node`` merged over it (groups by name or mapping), resolved."""
-    register_resolvers()
-    node = _to_plain(node) if not isinstance(node, dict) else dict(node)
-    base = OmegaConf.load(CONF_DIR / "labels.yaml")
-    base.pop("defaults", None)
-    choices = _group_defaults()
-    for group in GROUPS:
-        value = node.pop(group, None)
-        option = value if isinstance(value, str) else choices[group]
-        group_cfg = _group_file(group, option)
-        if isinstance(value, Mapping):
-            group_cfg = OmegaConf.merge(group_cfg, OmegaConf.create(dict(value)))
-        elif value is not None and not isinstance(value, str):
-            raise RossConfigError(f"generate.{group}={value!r}; expected an option name or a mapping")
-        base[group] = group_cfg
-    merged = OmegaConf.merge(base, OmegaConf.create(node))
-    return _to_plain(merged)
-
-
-def _to_plain(cfg: Any) -> dict[str, Any]:
+def to_plain(cfg: Any) -> dict[str, Any]:
+    """A resolved plain dict of a DictConfig (a missing ``???`` value is a clear error) or mapping."""
     if isinstance(cfg, DictConfig):
         try:
             return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)  # type: ignore[return-value]

@@ -21,7 +21,7 @@ from typing import Any, Iterator
 
 
 from ross.datasets.h5format import validate_sequence_file
-from ross.datasets.labelgen.config import resolve_labels_config
+from ross.datasets.labelgen.config import require_complete
 from ross.datasets.labelgen.pipeline import SequenceStats, process_sequence
 from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
@@ -230,13 +230,13 @@ def raw_is_complete(raw_dir: Path) -> bool:
 def ensure_dataset(cfg: Mapping[str, Any]) -> Path:
     """Make sure ``out_dir`` holds a fresh ``<sequence>.h5`` per sequence and ``splits.yaml``.
 
-    ``cfg`` is the data config's ``generate`` node (keys of ``conf/labels.yaml``; groups by name
-    or mapping; ``sim: {preset, seed, overrides}`` for the twin). When the source is the twin
+    ``cfg`` is the data config's ``generate`` node: a composed ``conf/labels/labels.yaml``
+    (:mod:`ross.datasets.labelgen.config`; ``sim: {preset, seed, overrides}`` for the twin). When the source is the twin
     and ``raw_dir`` is missing or incomplete, ``ross.sim.generate`` makes it first; with
     ``source.extrinsics=calibrated`` the rig's calibration session is made and calibrated too
     (:mod:`ross.calib.twin_session`). Returns ``out_dir``.
     """
-    out_dir, _ = ensure_dataset_resolved(resolve_labels_config(dict(cfg)))
+    out_dir, _ = ensure_dataset_resolved(require_complete(cfg))
     return out_dir
 
 

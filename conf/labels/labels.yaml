@@ -1,12 +1,15 @@
-# Primary config of `ross labels` (label generation, the paper's Fig. 1) and the schema of a data
-# config's `generate` node (ross.datasets.labelgen.ensure_dataset).
+# Primary config of `ross labels` (label generation, the paper's Fig. 1); its groups are the
+# folders beside it (source/, odometry/, lidar_labels/, projection/). `ross labels` composes it with
+# conf/labels/ as Hydra's config root, so its groups are top-level there:
 #   ross labels source=<twin|rosbag|folder> raw_dir=DIR out_dir=DIR \
-#       odometry=<truth|kiss_icp|poses_file> lidar_labels=<file|model> projection=<rule> [key=value ...]
+#       odometry=<truth|kiss_icp|poses_file> lidar_labels=<file|model|height> projection=<rule> [key=value ...]
+# A training data config includes it as its `generate` node (conf/data/twin.yaml:
+# `- /labels@generate: labels`); there the groups are labels/<group>@data.generate.<group>.
 defaults:
-  - labels/source: twin
-  - labels/odometry: truth
-  - labels/lidar_labels: file
-  - labels/projection: beam_highest
+  - source: twin
+  - odometry: truth
+  - lidar_labels: file
+  - projection: beam_highest
   - _self_
 
 raw_dir: ???          # the raw recording (one folder / bag per sequence)
