@@ -11,6 +11,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ross.analysis.metrics import as_matrix
+from ross.analysis.names import row_label
 from ross.fileio import atomic_path
 
 
@@ -68,8 +69,6 @@ def confusion_grid_figure(docs: Sequence[dict]) -> Figure:
     """The paper's Fig. 6: the row-normalised confusion matrices (true rows, predicted columns,
     % per cell) of the six configurations of :data:`FIG6_GRID`, taken from ``results.json``
     documents ``docs`` by ``experiment``; a missing one leaves an empty titled panel."""
-    from ross.analysis.report import row_label  # local: report.main imports this module
-
     by_name = {str(d["experiment"]): d for d in docs}
     fig = Figure(figsize=(14, 9), dpi=110)
     FigureCanvasAgg(fig)

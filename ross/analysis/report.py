@@ -17,28 +17,17 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import re
 import sys
 from pathlib import Path
 from typing import Any
 
+from ross.analysis.names import row_label
 from ross.analysis.results import RESULTS_NAME, read_results
 from ross.errors import RossDataError
 from ross.fileio import write_text
 
 PAPER_ORDER = ("ch1cls3", "ch3cls3", "ch1cls2_1", "ch3cls2_1", "ch1cls2_2", "ch3cls2_2")
 PAPER_CLASSES = ("ground", "bushes", "obstacles")
-_NAME = re.compile(r"^ch(\d+)cls(\d+)(?:_(\d+))?$")
-
-
-def row_label(experiment: str) -> str:
-    """``ch3cls2_1`` -> ``Ch3Cls2-1`` (the paper's spelling); other names unchanged."""
-    m = _NAME.match(experiment)
-    if not m:
-        return experiment
-    return f"Ch{m[1]}Cls{m[2]}" + (f"-{m[3]}" if m[3] else "")
-
-
 def collect(runs_dir: str | Path, split: str | None = None) -> list[tuple[Path, dict[str, Any]]]:
     """The newest results per experiment below ``runs_dir`` (optionally of one split), in table order."""
     runs_dir = Path(runs_dir)

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ross.analysis.report import PAPER_CLASSES, row_label
+from ross.analysis.names import row_label
+from ross.analysis.report import PAPER_CLASSES
 from ross.analysis.study import BASELINES, CLASS_SETS, CONFIGS, RUN_INFO, rel
 from ross.fileio import read_yaml
 

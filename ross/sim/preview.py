@@ -10,7 +10,7 @@ import numpy as np
 
 from ross.sensors.navtech import PolarToCartesian
 from ross.sensors.sequence_folder import SequenceFolder
-from ross.sim.generator import sequence_names
+from ross.sim.config import sequence_names
 from ross.sim.sequence import build_sequence_world
 from ross.taxonomy import colour_table
 
