@@ -248,15 +248,12 @@ def backscatter(world: World, model: RadarModel, T: np.ndarray, az: np.ndarray) 
     mat = ter.material_at(x, y)
     inside = ter.inside(x, y)
     e_g = elevation(r, g - oz, k, zz)
-    iy, ix, on = ras.index(x, y)
-    top, bot = ras.top[iy, ix], ras.bottom[iy, ix]
-    has = on & np.isfinite(top) & (top > g + 0.05)
+    col = ras.columns_at(x, y, g)
+    iy, ix, has, bot_c = col.iy, col.ix, col.has, col.bottom
     lab = ras.label[iy, ix]
     veg = has & (ras.canopy[iy, ix] | (lab == ID["bush"]))
     hard = has & ~veg
-    bot_c = np.where(has, np.maximum(bot, g), g)
-    top_c = np.where(has, top, g)
-    e_top = elevation(r, top_c - oz, k, zz)
+    e_top = elevation(r, col.top - oz, k, zz)
     e_bot = elevation(r, bot_c - oz, k, zz)
     # shadow horizon: the highest elevation of terrain or hard objects at shorter range
     occl = np.where(hard, np.maximum(e_top, e_g), e_g)

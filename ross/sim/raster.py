@@ -5,6 +5,9 @@ union of the vertical extents of the objects above it: ``bottom``/``top`` (world
 no object), the RELLIS id and radar strength of the object with the highest top there, the
 horizontal outward normal angle of that object's surface at the cell, and whether it is
 tree canopy (volume scatterer high above the ground).
+
+:meth:`ObjectRaster.columns_at` is the one rule of what stands above the ground at a point
+(used by the radar model and the truth labels alike).
 """
 
 from __future__ import annotations
@@ -15,6 +18,20 @@ import numpy as np
 
 from ross.sim.primitives import Scene
 from ross.sim.terrain import Terrain
+
+#: a column is an object only where its top is more than this above the ground (m)
+MIN_OBJECT_HEIGHT_M = 0.05
+
+
+@dataclass
+class Columns:
+    """What stands above each of a set of world points (arrays of the points' shape)."""
+
+    iy: np.ndarray  #: raster cell row (clipped to the grid)
+    ix: np.ndarray  #: raster cell column (clipped to the grid)
+    has: np.ndarray  #: bool: an object stands there
+    bottom: np.ndarray  #: world z (m) of its bottom, never below the ground; the ground where none
+    top: np.ndarray  #: world z (m) of its top; the ground where none
 
 
 @dataclass
@@ -38,6 +55,19 @@ class ObjectRaster:
         iy = np.rint((np.asarray(y) - self.y0) / self.res).astype(np.int64)
         ok = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
         return np.clip(iy, 0, ny - 1), np.clip(ix, 0, nx - 1), ok
+
+    def columns_at(self, x: np.ndarray, y: np.ndarray, ground: np.ndarray) -> Columns:
+        """The object above world points ``(x, y)`` whose ground height is ``ground`` (m).
+
+        An object stands there when the point is on the grid, its cell has a column and the
+        column's top is more than :data:`MIN_OBJECT_HEIGHT_M` above the ground; its vertical
+        extent is ``[max(bottom, ground), top]`` (buried parts do not count), else both are ``ground``.
+        """
+        iy, ix, on = self.index(x, y)
+        top, bottom = self.top[iy, ix], self.bottom[iy, ix]
+        has = on & np.isfinite(top) & (top > ground + MIN_OBJECT_HEIGHT_M)
+        return Columns(iy=iy, ix=ix, has=has, bottom=np.where(has, np.maximum(bottom, ground), ground),
+                       top=np.where(has, top, ground))
 
 
 def rasterize(scene: Scene, terrain: Terrain, res: float, canopy_flags: np.ndarray) -> ObjectRaster:

@@ -2,11 +2,12 @@
 
 Rule (per pixel of the ``size_px`` x ``resolution_m`` grid around the radar, at the scan's
 reference pose = the pose at its middle azimuth's time): the pixel is sampled at 3 x 3
-points; at each, an object counts if its vertical extent intersects the radar's vertical
-coverage ``[truth_el_min_deg, truth_el_max_deg]`` (radar-frame elevation, i.e. the main lobe
-and the ground-fill skirt below it). The pixel takes the RELLIS id of the tallest counting
-object; with none, the ground material at the pixel centre. Pixels outside the world or
-beyond the radar's last range bin are 0 (void / unknown).
+points; at each, the object standing there (:meth:`~ross.sim.raster.ObjectRaster.columns_at`)
+counts if its vertical extent meets the radar's vertical coverage, the closed interval
+``[truth_el_min_deg, truth_el_max_deg]`` of radar-frame elevation (the main lobe and the
+ground-fill skirt below it). The pixel takes the RELLIS id of the tallest counting object;
+with none, the ground material at the pixel centre. Pixels outside the world or beyond the
+radar's last range bin are 0 (void / unknown).
 """
 
 from __future__ import annotations
@@ -33,17 +34,13 @@ def truth_label(world: World, T_world_radar: np.ndarray, size_px: int, resolutio
     r = np.hypot(wx - o[0], wy - o[1])
     dx, dy = (wx - o[0]) / np.maximum(r, 1e-9), (wy - o[1]) / np.maximum(r, 1e-9)
     k = dx * R[0, 2] + dy * R[1, 2]
-    ras = world.raster
-    iy, ix, on = ras.index(wx, wy)
-    top, bot = ras.top[iy, ix], ras.bottom[iy, ix]
-    g = world.terrain.height_at(wx, wy)
-    has = on & np.isfinite(top) & (top > g + 0.05)
-    e_top = elevation(r, np.where(has, top, g) - o[2], k, R[2, 2])
-    e_bot = elevation(r, np.where(has, np.maximum(bot, g), g) - o[2], k, R[2, 2])
-    counts = has & (e_top >= el_min) & (e_bot <= el_max)
-    score = np.where(counts, top, -np.inf)
+    col = world.raster.columns_at(wx, wy, world.terrain.height_at(wx, wy))
+    e_top = elevation(r, col.top - o[2], k, R[2, 2])
+    e_bot = elevation(r, col.bottom - o[2], k, R[2, 2])
+    counts = col.has & (e_top >= el_min) & (e_bot <= el_max)
+    score = np.where(counts, col.top, -np.inf)
     best = np.argmax(score, axis=-1)[..., None]
-    obj = np.take_along_axis(np.where(counts, ras.label[iy, ix], 0), best, -1)[..., 0]
+    obj = np.take_along_axis(np.where(counts, world.raster.label[col.iy, col.ix], 0), best, -1)[..., 0]
     any_obj = np.take_along_axis(counts, best, -1)[..., 0]
     ground = world.terrain.material_at(wx[..., 4], wy[..., 4])
     out = np.where(any_obj, obj, ground).astype(np.uint8)
