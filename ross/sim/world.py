@@ -115,7 +115,16 @@ def build_terrain(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray) -> tu
     hi = path_xy.max(axis=0) + margin
     nx, ny = int(np.ceil((hi[0] - lo[0]) / res)) + 1, int(np.ceil((hi[1] - lo[1]) / res)) + 1
     x0, y0 = float(lo[0]), float(lo[1])
-    shape = (ny, nx)
+    h, dist = _relief(rng, cfg, path_xy, x0, y0, res, (ny, nx))
+    mat = _ground_materials(rng, cfg, h, dist, res)
+    return Terrain(x0=x0, y0=y0, res=res, height=h.astype(np.float32), material=mat), dist
+
+
+def _relief(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray, x0: float, y0: float, res: float,
+            shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """Heights ``(ny, nx)`` (a tilted plane, noise at three scales, mounds and gullies, smoothed
+    along the path) and each cell's distance to the path (m)."""
+    ny, nx = shape
     yy, xx = np.mgrid[0:ny, 0:nx].astype(np.float32)
     xx, yy = xx * res, yy * res
     relief = float(cfg.relief_m)
@@ -127,11 +136,29 @@ def build_terrain(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray) -> tu
     h += 0.03 * relief * _noise(rng, shape, 3.0 / res)
     dist = _path_distance(path_xy, x0, y0, res, shape)
     area_ha = nx * ny * res * res / 1e4
-    # mounds (gaussian bumps) and gullies (sunken smooth channels), away from the path
+    _add_mounds(rng, cfg, h, xx, yy, res, area_ha)
+    gully = _gullies(rng, cfg, shape, res, area_ha)
+    # the vehicle's trail: gullies fade out near it and the ground is smoothed along it
+    fade = np.clip((dist - 3.0) / 6.0, 0.0, 1.0)
+    h += gully * fade
+    smooth = cv2.GaussianBlur(h, (0, 0), 2.0 / res)
+    w = np.clip(1.0 - dist / 4.0, 0.0, 1.0) * 0.7
+    return (1 - w) * h + w * smooth, dist
+
+
+def _add_mounds(rng: np.random.Generator, cfg: Any, h: np.ndarray, xx: np.ndarray, yy: np.ndarray, res: float,
+                area_ha: float) -> None:
+    """Add Gaussian bumps (``world.mounds_per_ha``) to the heights ``h`` (cell x/y ``xx``, ``yy`` m) in place."""
+    ny, nx = h.shape
     for _ in range(rng.poisson(float(cfg.mounds_per_ha) * area_ha)):
         cx, cy = rng.uniform(0, nx * res), rng.uniform(0, ny * res)
         rad, amp = rng.uniform(2.5, 8.0), rng.uniform(0.4, 1.8)
         h += amp * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (2 * rad**2))
+
+
+def _gullies(rng: np.random.Generator, cfg: Any, shape: tuple[int, int], res: float, area_ha: float) -> np.ndarray:
+    """Depth (<= 0, m) of sunken smooth channels along random walks (``world.gullies_per_ha``)."""
+    ny, nx = shape
     gully = np.zeros(shape, np.float32)
     for _ in range(rng.poisson(float(cfg.gullies_per_ha) * area_ha)):
         p = rng.uniform([0, 0], [nx * res, ny * res])
@@ -147,13 +174,15 @@ def build_terrain(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray) -> tu
         d = cv2.distanceTransform(line, cv2.DIST_L2, 5) * res
         width, depth = rng.uniform(1.5, 3.5), rng.uniform(0.5, 1.5)
         gully = np.minimum(gully, -depth * np.exp(-(d**2) / (2 * width**2)))
-    # the vehicle's trail: gullies fade out near it and the ground is smoothed along it
-    fade = np.clip((dist - 3.0) / 6.0, 0.0, 1.0)
-    h += gully * fade
-    smooth = cv2.GaussianBlur(h, (0, 0), 2.0 / res)
-    w = np.clip(1.0 - dist / 4.0, 0.0, 1.0) * 0.7
-    h = (1 - w) * h + w * smooth
-    # ground materials
+    return gully
+
+
+def _ground_materials(rng: np.random.Generator, cfg: Any, h: np.ndarray, dist: np.ndarray, res: float) -> np.ndarray:
+    """RELLIS ids ``(ny, nx)`` of the ground: grass, dirt patches and the dirt trail, mud beside
+    it, puddles in hollows, paved patches (which also flatten ``h`` under them, in place)."""
+    shape = h.shape
+    ny, nx = shape
+    area_ha = nx * ny * res * res / 1e4
     mat = np.full(shape, ID["grass"], np.uint8)
     patch = _noise(rng, shape, 6.0 / res)
     trail_w = float(cfg.trail_width_m) * (1 + 0.25 * _noise(rng, shape, 8.0 / res))
@@ -173,7 +202,7 @@ def build_terrain(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray) -> tu
             cv2.fillConvexPoly(m, box, 1)
             mat[m > 0] = ID[name]
             h[m > 0] = cv2.GaussianBlur(h, (0, 0), 3.0)[m > 0]
-    return Terrain(x0=x0, y0=y0, res=res, height=h.astype(np.float32), material=mat), dist
+    return mat
 
 
 def _sample_sites(rng, terrain: Terrain, dist: np.ndarray, n: int, clearance: float, near_m: float) -> np.ndarray:
@@ -190,26 +219,192 @@ def _sample_sites(rng, terrain: Terrain, dist: np.ndarray, n: int, clearance: fl
     return cand[ok][:n]
 
 
-def _add_conifers(b: _Builder, rng: np.random.Generator, hgt: Any, sites: np.ndarray, s: Any) -> None:
+@dataclass
+class _Placer:
+    """Where and how many objects of each class go (one world's draws come from ``rng``)."""
+
+    rng: np.random.Generator
+    terrain: Terrain
+    dist: np.ndarray  #: each terrain cell's distance to the path (m)
+    dens: dict[str, float]  #: objects per hectare by class
+    area_ha: float
+    clear: float  #: ``world.clearance_m``
+    near: float  #: ``world.near_m``
+
+    def height(self, x: float, y: float) -> float:
+        """Ground height (m) at world ``(x, y)``."""
+        return float(self.terrain.height_at(x, y))
+
+    def count(self, name: str) -> int:
+        """A Poisson draw of the number of ``name`` objects in the world (0 for a class the scene lacks)."""
+        return int(self.rng.poisson(self.dens[name] * self.area_ha)) if name in self.dens else 0
+
+    def sites(self, name: str, extra_clearance: float, near_factor: float = 1.0) -> np.ndarray:
+        """Sites ``(n, 2)`` of :meth:`count` ``name`` objects, ``clear + extra_clearance`` m off the path."""
+        return _sample_sites(self.rng, self.terrain, self.dist, self.count(name), self.clear + extra_clearance,
+                             self.near * near_factor)
+
+    def strength(self, lo: float = 0.6, hi: float = 1.6) -> float:
+        """A log-uniform radar strength factor in ``[lo, hi]``."""
+        return float(np.exp(self.rng.uniform(np.log(lo), np.log(hi))))
+
+    def path_distance(self, px: float, py: float) -> float:
+        """Distance (m) of world ``(px, py)`` to the path (nearest terrain cell)."""
+        ix = int(np.clip(np.rint((px - self.terrain.x0) / self.terrain.res), 0, self.dist.shape[1] - 1))
+        iy = int(np.clip(np.rint((py - self.terrain.y0) / self.terrain.res), 0, self.dist.shape[0] - 1))
+        return float(self.dist[iy, ix])
+
+    def crosses_path(self, pts: np.ndarray, margin: float) -> bool:
+        """Whether any of the points ``(n, 2)`` lies within ``margin`` m of the path."""
+        t = self.terrain
+        ix = np.clip(np.rint((pts[:, 0] - t.x0) / t.res), 0, self.dist.shape[1] - 1).astype(int)
+        iy = np.clip(np.rint((pts[:, 1] - t.y0) / t.res), 0, self.dist.shape[0] - 1).astype(int)
+        return bool(self.dist[iy, ix].min() < margin)
+
+
+def _add_trees(b: _Builder, at: _Placer) -> None:
+    """Broadleaf trees: a trunk and a canopy ellipsoid on top of it."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("tree", 1.0):
+        g = hgt(x, y)
+        th, tr = rng.uniform(2.0, 5.0), rng.uniform(0.12, 0.35)
+        ca, cc = rng.uniform(1.5, 3.5), rng.uniform(1.5, 3.0)
+        b.cylinder(x, y, g - 0.3, g + th + 0.6 * cc, tr, ID["tree"], s())
+        b.ellipsoid(x, y, g + th + cc, ca, ca * rng.uniform(0.8, 1.2), cc, ID["tree"], s(), canopy=True)
+
+
+def _add_bushes(b: _Builder, at: _Placer) -> None:
+    """Single bushes: an ellipsoid sunk a little into the ground."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("bush", 1.6):
+        a, c = rng.uniform(0.5, 1.6), rng.uniform(0.4, 1.0)
+        b.ellipsoid(x, y, hgt(x, y) + 0.6 * c, a, a * rng.uniform(0.7, 1.3), c, ID["bush"], s())
+
+
+def _add_conifers(b: _Builder, at: _Placer) -> None:
     """Conifers: a trunk and a tall canopy ellipsoid whose lower skirt reaches the ground."""
-    for x, y in sites:
-        g, h = float(hgt(x, y)), rng.uniform(4.0, 9.0)
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("conifer", 1.5):
+        g, h = hgt(x, y), rng.uniform(4.0, 9.0)
         a = rng.uniform(1.2, 2.4)
         b.cylinder(x, y, g - 0.3, g + 0.8 * h, rng.uniform(0.1, 0.25), ID["tree"], s())
         b.ellipsoid(x, y, g + 0.35 * h, a, a * rng.uniform(0.8, 1.2), 0.65 * h, ID["tree"], s(), canopy=True)
 
 
-def _add_bush_patches(b: _Builder, rng: np.random.Generator, hgt: Any, sites: np.ndarray, s: Any,
-                      path_distance: Any, clearance: float) -> None:
+def _add_bush_patches(b: _Builder, at: _Placer) -> None:
     """Dense undergrowth: 6-16 bushes scattered within 2-5 m of each site, none on the path."""
-    for x, y in sites:
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("bush_patch", 4.0):
         spread = rng.uniform(2.0, 5.0)
         for _ in range(int(rng.integers(6, 17))):
             px, py = x + rng.normal(0, spread / 2), y + rng.normal(0, spread / 2)
             a, c = rng.uniform(0.6, 1.4), rng.uniform(0.4, 1.0)
-            if path_distance(px, py) < clearance + a:
+            if at.path_distance(px, py) < at.clear + a:
                 continue
-            b.ellipsoid(px, py, float(hgt(px, py)) + 0.6 * c, a, a * rng.uniform(0.7, 1.3), c, ID["bush"], s())
+            b.ellipsoid(px, py, hgt(px, py) + 0.6 * c, a, a * rng.uniform(0.7, 1.3), c, ID["bush"], s())
+
+
+def _add_logs(b: _Builder, at: _Placer) -> None:
+    """Fallen logs: long thin boxes lying on the ground."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("log", 2.5):
+        g, dia = hgt(x, y), rng.uniform(0.25, 0.5)
+        b.box(x, y, g - 0.1, g + dia, rng.uniform(2, 5), dia, rng.uniform(0, np.pi), ID["log"], s())
+
+
+def _add_rubble(b: _Builder, at: _Placer) -> None:
+    """Rubble heaps: 3-8 flattened stones around each site."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("rubble", 2.0):
+        for _ in range(int(rng.integers(3, 9))):
+            px, py = x + rng.normal(0, 0.8), y + rng.normal(0, 0.8)
+            a = rng.uniform(0.15, 0.5)
+            b.ellipsoid(px, py, hgt(px, py) + 0.3 * a, a, a * rng.uniform(0.6, 1.4), 0.7 * a, ID["rubble"], s())
+
+
+def _add_poles(b: _Builder, at: _Placer) -> None:
+    """Poles: thin cylinders 3-8 m tall."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("pole", 0.2):
+        g = hgt(x, y)
+        b.cylinder(x, y, g - 0.5, g + rng.uniform(3, 8), rng.uniform(0.08, 0.15), ID["pole"], s())
+
+
+def _add_people(b: _Builder, at: _Placer) -> None:
+    """People: a body cylinder and a head ellipsoid."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("person", 0.3):
+        g = hgt(x, y)
+        hgt_p = rng.uniform(1.55, 1.9)
+        b.cylinder(x, y, g, g + hgt_p - 0.25, rng.uniform(0.17, 0.24), ID["person"], s())
+        b.ellipsoid(x, y, g + hgt_p - 0.12, 0.11, 0.11, 0.13, ID["person"], s())
+
+
+def _add_vehicles(b: _Builder, at: _Placer) -> None:
+    """Vehicles: a body box and a cabin box on it, shifted along the vehicle."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("vehicle", 3.0):
+        g, yaw = hgt(x, y), rng.uniform(0, 2 * np.pi)
+        L, W = rng.uniform(4.0, 5.5), rng.uniform(1.7, 2.1)
+        b.box(x, y, g + 0.25, g + 1.1, L, W, yaw, ID["vehicle"], s())
+        off = rng.uniform(-0.4, 0.2) * L
+        b.box(x + off * np.cos(yaw), y + off * np.sin(yaw), g + 1.1, g + rng.uniform(1.6, 2.0), L * 0.5, W * 0.95,
+              yaw, ID["vehicle"], s())
+
+
+def _add_buildings(b: _Builder, at: _Placer) -> None:
+    """Buildings: one box each, well away from the path (sites denser within twice ``near_m``)."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("building", 8.0, near_factor=2.0):
+        L, W, yaw = rng.uniform(6, 15), rng.uniform(5, 10), rng.uniform(0, np.pi)
+        g = hgt(x, y)
+        b.box(x, y, g - 1.0, g + rng.uniform(3, 6), L, W, yaw, ID["building"], s(0.8, 1.3))
+
+
+def _add_barriers(b: _Builder, at: _Placer) -> None:
+    """Barrier rows: 2-5 concrete blocks in line; a row that would cross the path is dropped."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("barrier", 1.5):
+        yaw, n_blocks = rng.uniform(0, np.pi), int(rng.integers(2, 6))
+        row = np.array([[x + 3.1 * k * np.cos(yaw), y + 3.1 * k * np.sin(yaw)] for k in range(n_blocks)])
+        if at.crosses_path(row, at.clear + 1.5):
+            continue
+        for px, py in row:
+            g = hgt(px, py)
+            b.box(px, py, g - 0.1, g + 0.8, 3.0, 0.6, yaw, ID["barrier"], s())
+
+
+def _add_fences(b: _Builder, at: _Placer) -> None:
+    """Fences: 4-10 posts with thin panels between them; a fence that would cross the path is dropped."""
+    rng, hgt, s = at.rng, at.height, at.strength
+    for x, y in at.sites("fence", 1.0):
+        yaw, n_posts = rng.uniform(0, np.pi), int(rng.integers(4, 11))
+        ex, ey = np.cos(yaw), np.sin(yaw)
+        pts = np.array([[x + 2.5 * k * ex, y + 2.5 * k * ey] for k in range(n_posts)])
+        if at.crosses_path(pts, at.clear):
+            continue
+        for k, (px, py) in enumerate(pts):
+            g = hgt(px, py)
+            b.cylinder(px, py, g - 0.3, g + 1.4, 0.06, ID["fence"], s())
+            if k:
+                mx, my = (px + pts[k - 1, 0]) / 2, (py + pts[k - 1, 1]) / 2
+                gm = hgt(mx, my)
+                b.box(mx, my, gm + 0.15, gm + 1.25, 2.45, 0.04, yaw, ID["fence"], s(0.4, 1.0))
+
+
+def _add_reflectors(b: _Builder, at: _Placer, reflectors: Any) -> None:
+    """Calibration reflectors ``[x, y, height, (half-size)]``: an octahedron on a thin mast each."""
+    for r in reflectors:
+        x, y = float(r[0]), float(r[1])
+        zc = at.height(x, y) + float(r[2])
+        a = float(r[3]) if len(r) > 3 else 0.25
+        b.octahedron(x, y, zc, a, float(at.rng.uniform(0, np.pi / 2)), ID["object"], 3000.0)
+        b.cylinder(x, y, at.height(x, y) - 0.2, zc - a, 0.025, ID["object"], 0.3)
+
+
+#: object classes in the order their draws are taken from the world's generator
+_ADD_OBJECTS = (_add_trees, _add_bushes, _add_conifers, _add_bush_patches, _add_logs, _add_rubble, _add_poles,
+                _add_people, _add_vehicles, _add_buildings, _add_barriers, _add_fences)
 
 
 def build_world(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray, reflectors: Any = None) -> World:
@@ -220,95 +415,13 @@ def build_world(rng: np.random.Generator, cfg: Any, path_xy: np.ndarray, reflect
     terrain, dist = build_terrain(rng, cfg, path_xy)
     area_ha = terrain.height.size * terrain.res**2 / 1e4
     dens = {k: v * float(cfg.density) for k, v in SCENES[scene_type].items()}
-    clear = float(cfg.clearance_m)
-    near = float(cfg.near_m)
-    hgt = terrain.height_at
+    at = _Placer(rng=rng, terrain=terrain, dist=dist, dens=dens, area_ha=area_ha, clear=float(cfg.clearance_m),
+                 near=float(cfg.near_m))
     b = _Builder()
-
-    def count(name: str) -> int:
-        return int(rng.poisson(dens[name] * area_ha)) if name in dens else 0
-
-    def s(lo: float = 0.6, hi: float = 1.6) -> float:
-        return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
-
-    for x, y in _sample_sites(rng, terrain, dist, count("tree"), clear + 1.0, near):
-        g = float(hgt(x, y))
-        th, tr = rng.uniform(2.0, 5.0), rng.uniform(0.12, 0.35)
-        ca, cc = rng.uniform(1.5, 3.5), rng.uniform(1.5, 3.0)
-        b.cylinder(x, y, g - 0.3, g + th + 0.6 * cc, tr, ID["tree"], s())
-        b.ellipsoid(x, y, g + th + cc, ca, ca * rng.uniform(0.8, 1.2), cc, ID["tree"], s(), canopy=True)
-    for x, y in _sample_sites(rng, terrain, dist, count("bush"), clear + 1.6, near):
-        a, c = rng.uniform(0.5, 1.6), rng.uniform(0.4, 1.0)
-        b.ellipsoid(x, y, float(hgt(x, y)) + 0.6 * c, a, a * rng.uniform(0.7, 1.3), c, ID["bush"], s())
-    _add_conifers(b, rng, hgt, _sample_sites(rng, terrain, dist, count("conifer"), clear + 1.5, near), s)
-
-    def path_distance(px: float, py: float) -> float:
-        ix = int(np.clip(np.rint((px - terrain.x0) / terrain.res), 0, dist.shape[1] - 1))
-        iy = int(np.clip(np.rint((py - terrain.y0) / terrain.res), 0, dist.shape[0] - 1))
-        return float(dist[iy, ix])
-
-    _add_bush_patches(b, rng, hgt, _sample_sites(rng, terrain, dist, count("bush_patch"), clear + 4.0, near), s,
-                      path_distance, clear)
-    for x, y in _sample_sites(rng, terrain, dist, count("log"), clear + 2.5, near):
-        g, dia = float(hgt(x, y)), rng.uniform(0.25, 0.5)
-        b.box(x, y, g - 0.1, g + dia, rng.uniform(2, 5), dia, rng.uniform(0, np.pi), ID["log"], s())
-    for x, y in _sample_sites(rng, terrain, dist, count("rubble"), clear + 2.0, near):
-        for _ in range(int(rng.integers(3, 9))):
-            px, py = x + rng.normal(0, 0.8), y + rng.normal(0, 0.8)
-            a = rng.uniform(0.15, 0.5)
-            b.ellipsoid(px, py, float(hgt(px, py)) + 0.3 * a, a, a * rng.uniform(0.6, 1.4), 0.7 * a, ID["rubble"], s())
-    for x, y in _sample_sites(rng, terrain, dist, count("pole"), clear + 0.2, near):
-        g = float(hgt(x, y))
-        b.cylinder(x, y, g - 0.5, g + rng.uniform(3, 8), rng.uniform(0.08, 0.15), ID["pole"], s())
-    for x, y in _sample_sites(rng, terrain, dist, count("person"), clear + 0.3, near):
-        g = float(hgt(x, y))
-        hgt_p = rng.uniform(1.55, 1.9)
-        b.cylinder(x, y, g, g + hgt_p - 0.25, rng.uniform(0.17, 0.24), ID["person"], s())
-        b.ellipsoid(x, y, g + hgt_p - 0.12, 0.11, 0.11, 0.13, ID["person"], s())
-    for x, y in _sample_sites(rng, terrain, dist, count("vehicle"), clear + 3.0, near):
-        g, yaw = float(hgt(x, y)), rng.uniform(0, 2 * np.pi)
-        L, W = rng.uniform(4.0, 5.5), rng.uniform(1.7, 2.1)
-        b.box(x, y, g + 0.25, g + 1.1, L, W, yaw, ID["vehicle"], s())
-        off = rng.uniform(-0.4, 0.2) * L
-        b.box(x + off * np.cos(yaw), y + off * np.sin(yaw), g + 1.1, g + rng.uniform(1.6, 2.0), L * 0.5, W * 0.95,
-              yaw, ID["vehicle"], s())
-    for x, y in _sample_sites(rng, terrain, dist, count("building"), clear + 8.0, near * 2):
-        L, W, yaw = rng.uniform(6, 15), rng.uniform(5, 10), rng.uniform(0, np.pi)
-        g = float(hgt(x, y))
-        b.box(x, y, g - 1.0, g + rng.uniform(3, 6), L, W, yaw, ID["building"], s(0.8, 1.3))
-    def crosses_path(pts: np.ndarray, margin: float) -> bool:
-        ix = np.clip(np.rint((pts[:, 0] - terrain.x0) / terrain.res), 0, dist.shape[1] - 1).astype(int)
-        iy = np.clip(np.rint((pts[:, 1] - terrain.y0) / terrain.res), 0, dist.shape[0] - 1).astype(int)
-        return bool(dist[iy, ix].min() < margin)
-
-    for x, y in _sample_sites(rng, terrain, dist, count("barrier"), clear + 1.5, near):
-        yaw, n_blocks = rng.uniform(0, np.pi), int(rng.integers(2, 6))
-        row = np.array([[x + 3.1 * k * np.cos(yaw), y + 3.1 * k * np.sin(yaw)] for k in range(n_blocks)])
-        if crosses_path(row, clear + 1.5):
-            continue
-        for px, py in row:
-            g = float(hgt(px, py))
-            b.box(px, py, g - 0.1, g + 0.8, 3.0, 0.6, yaw, ID["barrier"], s())
-    for x, y in _sample_sites(rng, terrain, dist, count("fence"), clear + 1.0, near):
-        yaw, n_posts = rng.uniform(0, np.pi), int(rng.integers(4, 11))
-        ex, ey = np.cos(yaw), np.sin(yaw)
-        pts = np.array([[x + 2.5 * k * ex, y + 2.5 * k * ey] for k in range(n_posts)])
-        if crosses_path(pts, clear):  # drop a fence that would cross the path
-            continue
-        for k, (px, py) in enumerate(pts):
-            g = float(hgt(px, py))
-            b.cylinder(px, py, g - 0.3, g + 1.4, 0.06, ID["fence"], s())
-            if k:
-                mx, my = (px + pts[k - 1, 0]) / 2, (py + pts[k - 1, 1]) / 2
-                gm = float(hgt(mx, my))
-                b.box(mx, my, gm + 0.15, gm + 1.25, 2.45, 0.04, yaw, ID["fence"], s(0.4, 1.0))
+    for add in _ADD_OBJECTS:
+        add(b, at)
     if reflectors is not None:
-        for r in reflectors:
-            x, y = float(r[0]), float(r[1])
-            zc = float(hgt(x, y)) + float(r[2])
-            a = float(r[3]) if len(r) > 3 else 0.25
-            b.octahedron(x, y, zc, a, float(rng.uniform(0, np.pi / 2)), ID["object"], 3000.0)
-            b.cylinder(x, y, float(hgt(x, y)) - 0.2, zc - a, 0.025, ID["object"], 0.3)
+        _add_reflectors(b, at, reflectors)
     scene, canopy = b.build()
     raster = rasterize(scene, terrain, float(cfg.raster_res_m), canopy)
     return World(terrain=terrain, scene=scene, raster=raster, path_xy=path_xy, scene_type=scene_type, canopy=canopy)
