@@ -35,16 +35,19 @@ def write_previews(cfg: Any, seq_dir: Path, out_dir: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out_dir.mkdir(parents=True, exist_ok=True)
     seq = SequenceFolder(seq_dir)
     index = sequence_names(cfg).index(seq_dir.name)
     world, _, _, _ = build_sequence_world(cfg, int(cfg.seed), index)
-    lut = colour_table() / 255.0
-    written = []
-    # 1. world map with trajectory
-    t, T_wb = seq.truth_poses("base")
+    return [_world_png(seq, world, out_dir / "world.png"), _radar_png(seq, out_dir / "radar.png"),
+            _lidar_png(seq, out_dir / "lidar.png")]
+
+
+def _world_png(seq: SequenceFolder, world: Any, path: Path) -> Path:
+    """The world's semantic map with the base trajectory (white) over it."""
+    import matplotlib.pyplot as plt
+
+    _, T_wb = seq.truth_poses("base")
     img = semantic_map(world)
     ras = world.raster
     ext = [ras.x0, ras.x0 + img.shape[1] * ras.res, ras.y0, ras.y0 + img.shape[0] * ras.res]
@@ -55,10 +58,16 @@ def write_previews(cfg: Any, seq_dir: Path, out_dir: Path) -> list[Path]:
     ax.set_title(f"{seq.name}: {world.scene_type} world, semantic map + trajectory (white)")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    written.append(out_dir / "world.png")
-    fig.savefig(written[-1], dpi=110, bbox_inches="tight")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
-    # 2. radar Cartesian beside truth labels
+    return path
+
+
+def _radar_png(seq: SequenceFolder, path: Path) -> Path:
+    """The middle radar scan (Cartesian) beside its truth labels."""
+    import matplotlib.pyplot as plt
+
+    lut = colour_table() / 255.0
     grid = seq.meta["truth_grid"]
     stamp = int(seq.radar_stamps_us[len(seq.radar_stamps_us) // 2])
     cart = PolarToCartesian(int(grid["size_px"]), float(grid["resolution_m"]))(seq.read_radar(stamp))
@@ -75,10 +84,16 @@ def write_previews(cfg: Any, seq_dir: Path, out_dir: Path) -> list[Path]:
     for a in axs:
         a.set_xlabel("y [m] (left is left)")
         a.set_ylabel("x [m] (forward is up)")
-    written.append(out_dir / "radar.png")
-    fig.savefig(written[-1], dpi=100, bbox_inches="tight")
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
-    # 3. lidar sweep coloured by class (top view + range image)
+    return path
+
+
+def _lidar_png(seq: SequenceFolder, path: Path) -> Path:
+    """The middle LIDAR sweep by class: top view and organised range image."""
+    import matplotlib.pyplot as plt
+
+    lut = colour_table() / 255.0
     lid = seq.read_lidar(int(seq.lidar_stamps_us[len(seq.lidar_stamps_us) // 2]))
     m = lid.returns()
     cols = int(seq.calib.lidar["columns"])
@@ -91,7 +106,6 @@ def write_previews(cfg: Any, seq_dir: Path, out_dir: Path) -> list[Path]:
     axs[0].set_title(f"lidar sweep {lid.stamp_us} by class (top view, lidar frame; x up, y left)")
     axs[1].imshow(lut[lid.labels.reshape(-1, cols)], aspect="auto", interpolation="nearest")
     axs[1].set_title("organised range image by class (rows = beams, no return = black)")
-    written.append(out_dir / "lidar.png")
-    fig.savefig(written[-1], dpi=90, bbox_inches="tight")
+    fig.savefig(path, dpi=90, bbox_inches="tight")
     plt.close(fig)
-    return written
+    return path

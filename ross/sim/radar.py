@@ -222,9 +222,11 @@ def elevation(r: np.ndarray, dz: np.ndarray, k: np.ndarray, zz: np.ndarray) -> n
     return np.arcsin(np.clip((r * k + dz * zz) / np.sqrt(r * r + dz * dz), -1, 1))
 
 
-def backscatter(world: World, model: RadarModel, T: np.ndarray, az: np.ndarray) -> np.ndarray:
-    """Mean relative return power ``(A, bins)`` of each azimuth's own slot and range bin (before
-    speckle, beam and range spread) for radar poses ``T (A, 4, 4)`` at azimuths ``az``."""
+def _sub_rays(model: RadarModel, T: np.ndarray, az: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The ``sub_rays`` horizontal rays of each azimuth's slot: their beam weights ``(S,)``
+    (summing to 1), world directions ``(A, S, 2)`` (unit, horizontal), and the radar up axis's
+    component along each ray ``k (A, S, 1)`` and vertical ``zz (A, 1, 1)`` (for :func:`elevation`)."""
     S = model.sub_rays
     sig_az = model.beam_az / 2.3548
     half_step = np.pi / len(az)  # sub-rays cover this azimuth's own slot; the beam blur comes after
@@ -237,7 +239,13 @@ def backscatter(world: World, model: RadarModel, T: np.ndarray, az: np.ndarray) 
     dxy = dw[..., :2] / np.linalg.norm(dw[..., :2], axis=-1, keepdims=True)  # (A, S, 2)
     zr = T[:, :3, 2]
     k = np.einsum("asi,ai->as", dxy, zr[:, :2])[..., None]
-    zz = zr[:, 2][:, None, None]
+    return w_s, dxy, k, zr[:, 2][:, None, None]
+
+
+def backscatter(world: World, model: RadarModel, T: np.ndarray, az: np.ndarray) -> np.ndarray:
+    """Mean relative return power ``(A, bins)`` of each azimuth's own slot and range bin (before
+    speckle, beam and range spread) for radar poses ``T (A, 4, 4)`` at azimuths ``az``."""
+    w_s, dxy, k, zz = _sub_rays(model, T, az)
     o = T[:, :3, 3]
     r = model.ranges[None, None, :]
     x = o[:, None, None, 0] + dxy[..., 0:1] * r

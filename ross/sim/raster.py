@@ -16,8 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ross.sim.primitives import Scene
+from ross.sim.primitives import Cylinders, Ellipsoids, Polytopes, Scene
 from ross.sim.terrain import Terrain
+
+Primitives = Cylinders | Ellipsoids | Polytopes
 
 #: a column is an object only where its top is more than this above the ground (m)
 MIN_OBJECT_HEIGHT_M = 0.05
@@ -84,32 +86,10 @@ def rasterize(scene: Scene, terrain: Terrain, res: float, canopy_flags: np.ndarr
     for kind_no, prims in enumerate(scene.kinds()):
         if len(prims) == 0:
             continue
-        r = prims.bound_r + res
-        ix0 = np.floor((prims.xy[:, 0] - r - xa) / res).astype(np.int64).clip(0, nx - 1)
-        ix1 = np.ceil((prims.xy[:, 0] + r - xa) / res).astype(np.int64).clip(0, nx - 1)
-        iy0 = np.floor((prims.xy[:, 1] - r - ya) / res).astype(np.int64).clip(0, ny - 1)
-        iy1 = np.ceil((prims.xy[:, 1] + r - ya) / res).astype(np.int64).clip(0, ny - 1)
-        wx, wy = ix1 - ix0 + 1, iy1 - iy0 + 1
-        n = wx * wy
-        k = np.repeat(np.arange(len(prims)), n)
-        local = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
-        cx = ix0[k] + local % wx[k]
-        cy = iy0[k] + local // wx[k]
+        k, cx, cy = _candidate_cells(prims, res, xa, ya, nx, ny)
         x, y = xa + cx * res, ya + cy * res
         zb, zt, inside = prims.column(x, y, k, 0.5 * res)
-        if kind_no == 2:  # polytope: outward normal of the nearest side face
-            pl = prims.planes[k]
-            slack = pl[..., 0] * x[:, None] + pl[..., 1] * y[:, None] - pl[..., 3]
-            slack = np.where(np.abs(pl[..., 2]) < 1e-9, slack, -np.inf)
-            slack = np.where(np.hypot(pl[..., 0], pl[..., 1]) > 0, slack, -np.inf)
-            best = np.argmax(slack, axis=1)
-            nrm = pl[np.arange(len(k)), best]
-            ang = np.arctan2(nrm[:, 1], nrm[:, 0])
-            # octahedra: slanted faces only -> radial
-            radial = np.all(np.abs(pl[..., 2]) > 1e-9, axis=1)
-            ang = np.where(radial, np.arctan2(y - prims.xy[k, 1], x - prims.xy[k, 0]), ang)
-        else:
-            ang = np.arctan2(y - prims.xy[k, 1], x - prims.xy[k, 0])
+        ang = _outward_angles(prims, kind_no == 2, k, x, y)
         can = canopy_flags[k] if kind_no == 1 else np.zeros(len(k), bool)
         sel = inside
         entries.append((cy[sel], cx[sel], zb[sel], zt[sel], prims.label[k[sel]], prims.strength[k[sel]],
@@ -132,3 +112,35 @@ def rasterize(scene: Scene, terrain: Terrain, res: float, canopy_flags: np.ndarr
     bottom[empty] = np.nan
     return ObjectRaster(x0=xa, y0=ya, res=res, bottom=bottom, top=top, label=label, strength=strength,
                         normal_angle=normal, canopy=canopy)
+
+
+def _candidate_cells(prims: Primitives, res: float, xa: float, ya: float, nx: int,
+                     ny: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(k, cx, cy)``: every grid cell of each primitive's bounding square (one row per pair)."""
+    r = prims.bound_r + res
+    ix0 = np.floor((prims.xy[:, 0] - r - xa) / res).astype(np.int64).clip(0, nx - 1)
+    ix1 = np.ceil((prims.xy[:, 0] + r - xa) / res).astype(np.int64).clip(0, nx - 1)
+    iy0 = np.floor((prims.xy[:, 1] - r - ya) / res).astype(np.int64).clip(0, ny - 1)
+    iy1 = np.ceil((prims.xy[:, 1] + r - ya) / res).astype(np.int64).clip(0, ny - 1)
+    wx, wy = ix1 - ix0 + 1, iy1 - iy0 + 1
+    n = wx * wy
+    k = np.repeat(np.arange(len(prims)), n)
+    local = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    return k, ix0[k] + local % wx[k], iy0[k] + local // wx[k]
+
+
+def _outward_angles(prims: Primitives, polytope: bool, k: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Horizontal outward normal angle (rad) of primitive ``k`` at world ``(x, y)``: radial from its
+    centre, or for a polytope the normal of its nearest vertical side face (octahedra: radial)."""
+    if not polytope:
+        return np.arctan2(y - prims.xy[k, 1], x - prims.xy[k, 0])
+    pl = prims.planes[k]
+    slack = pl[..., 0] * x[:, None] + pl[..., 1] * y[:, None] - pl[..., 3]
+    slack = np.where(np.abs(pl[..., 2]) < 1e-9, slack, -np.inf)
+    slack = np.where(np.hypot(pl[..., 0], pl[..., 1]) > 0, slack, -np.inf)
+    best = np.argmax(slack, axis=1)
+    nrm = pl[np.arange(len(k)), best]
+    ang = np.arctan2(nrm[:, 1], nrm[:, 0])
+    # octahedra: slanted faces only -> radial
+    radial = np.all(np.abs(pl[..., 2]) > 1e-9, axis=1)
+    return np.where(radial, np.arctan2(y - prims.xy[k, 1], x - prims.xy[k, 0]), ang)
