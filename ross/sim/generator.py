@@ -8,7 +8,6 @@ without ``meta.yaml`` (killed run) is regenerated; complete ones are skipped.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import shutil
 from pathlib import Path
 from typing import Sequence
@@ -17,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from ross.errors import RossConfigError
 from ross.fileio import read_yaml, write_yaml
+from ross.parallel import Report, run_jobs
 from ross.sensors.sequence_folder import META
 from ross.sim.config import fingerprint, load_config, sequence_names
 from ross.sim.preview import write_previews
@@ -44,15 +44,18 @@ def _prepare_out_dir(cfg: DictConfig, out: Path) -> None:
     write_yaml(path, fp)
 
 
-def _job(args: tuple) -> str:
-    cfg_dict, seed, index, path, meta, queue = args
-    cfg = OmegaConf.create(cfg_dict)
+def _write_one(sim_dict: dict, seed: int, index: int, path: str, meta: dict, *, progress: Report) -> str:
+    """A job of :func:`ross.parallel.run_jobs`: sequence ``index`` into ``path``, one bar ``sim <name>``."""
+    bar = f"sim {meta['sequence']}"
+    progress(bar, 0, None)  # the bar shows from the start (the world takes a while)
+    done = 0
 
-    def report(done: int, total: int) -> None:
-        if queue is not None:
-            queue.put((index, done, total))
+    def report(now: int, total: int) -> None:
+        nonlocal done
+        progress(bar, now - done, total)
+        done = now
 
-    write_sequence(cfg, seed, index, Path(path), meta, report)
+    write_sequence(OmegaConf.create(sim_dict), seed, index, Path(path), meta, report)
     return path
 
 
@@ -80,42 +83,10 @@ def run(cfg: DictConfig) -> list[Path]:
 
 
 def _run_jobs(cfg: DictConfig, sim_dict: dict, names: list[str], todo: list[int], out: Path, meta_base: dict) -> None:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    workers = min(int(cfg.workers), len(todo))
-    ctx = mp.get_context("fork") if workers > 1 else None
-    manager = ctx.Manager() if ctx is not None and bool(cfg.progress) else None
-    queue = manager.Queue() if manager is not None else None
-    jobs = [(sim_dict, int(cfg.seed), i, str(out / names[i]), dict(meta_base, sequence=names[i]), queue)
-            for i in todo]
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                  disable=not bool(cfg.progress), transient=False) as progress:
-        tasks = {i: progress.add_task(f"sim {names[i]}", total=None) for i in todo}
-
-        def drain() -> None:
-            while queue is not None and not queue.empty():
-                i, done, total = queue.get()
-                progress.update(tasks[i], completed=done, total=total)
-
-        if workers <= 1:
-            for job in jobs:
-                i = job[2]
-                cfg_i = OmegaConf.create(sim_dict)
-                write_sequence(cfg_i, job[1], i, Path(job[3]), job[4],
-                               lambda d, t, i=i: progress.update(tasks[i], completed=d, total=t))
-            return
-        with ctx.Pool(workers) as pool:
-            pending = [pool.apply_async(_job, (j,)) for j in jobs]
-            while pending:
-                drain()
-                for p in list(pending):
-                    if p.ready():
-                        p.get()  # re-raise a worker's error here
-                        pending.remove(p)
-                pending and pending[0].wait(0.2)
-            drain()
-        if manager is not None:
-            manager.shutdown()
+    jobs = [(sim_dict, int(cfg.seed), i, str(out / names[i]), dict(meta_base, sequence=names[i])) for i in todo]
+    # fork, as the twin always has: its workers start at once with the parent's imports (numpy,
+    # scipy, cv2) and need no `__main__` guard in a calling script; spawn is for parents with threads
+    run_jobs(_write_one, jobs, workers=int(cfg.workers), start_method="fork", progress=bool(cfg.progress))
 
 
 def export_rosbags(paths: list[Path]) -> None:

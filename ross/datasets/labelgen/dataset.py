@@ -2,7 +2,8 @@
 
 :func:`generate_labels` builds what is missing or stale (the config hash in each file's
 ``attrs["config"]``), skips fresh files, runs sequences in parallel processes with rich
-progress bars, and holds a lock on the output folder so two runs never build the same files.
+progress bars (:func:`ross.parallel.run_jobs`), and holds a lock on the output folder so two
+runs never build the same files.
 :func:`ensure_dataset` is the data module's ``prepare_data`` hook: it first makes the twin's
 raw recording when the source is the twin and the raw folder is missing or incomplete.
 """
@@ -13,20 +14,19 @@ import fcntl
 import os
 import time
 from collections.abc import Mapping
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Iterator
-
 
 from ross.datasets.h5format import validate_sequence_file
 from ross.datasets.labelgen.config import resolve_labels_config
 from ross.datasets.labelgen.pipeline import SequenceStats, config_hash, process_sequence
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
-from ross.errors import RossConfigError, RossDataError, RossError
+from ross.errors import RossConfigError, RossDataError
 from ross.fileio import read_yaml, write_yaml
+from ross.parallel import Report, run_jobs
 
 LOCK_NAME = ".labels.lock"
 
@@ -68,17 +68,16 @@ def folder_lock(folder: Path) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
-def _run_one(cfg: dict[str, Any], name: str, out_path: str, queue: Any = None) -> dict[str, Any]:
-    """Worker: one sequence (in a child process, or inline)."""
+def _run_one(cfg: dict[str, Any], name: str, out_path: str, *, progress: Report) -> dict[str, Any]:
+    """A job of :func:`ross.parallel.run_jobs`: one sequence, a bar ``<name> <stage>`` per stage."""
     source = _source(cfg)
     rec = source.open(name)
 
-    def progress(stage: str, n: int, total: int | None) -> None:
-        if queue is not None:
-            queue.put((name, stage, n, total))
+    def report(stage: str, n: int, total: int | None) -> None:
+        progress(f"{name} {stage}", n, total)
 
     t0 = time.perf_counter()
-    stats = process_sequence(rec, cfg, Path(out_path), progress)
+    stats = process_sequence(rec, cfg, Path(out_path), report)
     out = asdict(stats)
     out["wall_s"] = time.perf_counter() - t0
     return out
@@ -128,84 +127,12 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
 
 
 def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any]:
-    workers = max(1, min(int(cfg.get("workers") or os.cpu_count() or 1), len(todo)))
-    show = bool(cfg.get("progress", True))
-    results: dict[str, Any] = {}
-    if workers == 1:
-        with _Progress(show) as bar:
-            for name, path in todo:
-                results[name] = _run_one(cfg, name, str(path), bar)  # inline: updates the bars as it goes
-        return results
-    import multiprocessing as mp
-
+    workers = int(cfg.get("workers") or os.cpu_count() or 1)
     # spawn (not fork): safe with threads (torch, numba) in the parent; the entry script needs the
     # usual `if __name__ == "__main__":` guard, as for any multiprocessing program
-    ctx = mp.get_context("spawn")
-    with ctx.Manager() as manager, _Progress(show, manager.Queue()) as bar:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = {name: pool.submit(_run_one, cfg, name, str(path), bar.queue) for name, path in todo}
-            pending = dict(futures)
-            errors: list[str] = []
-            while pending:
-                bar.drain(timeout=0.2)
-                for name in [n for n, f in pending.items() if f.done()]:
-                    fut = pending.pop(name)
-                    try:
-                        results[name] = fut.result()
-                    except RossError as e:
-                        errors.append(str(e))
-            bar.drain()
-            if errors:
-                raise RossDataError("; ".join(errors))
-    return results
-
-
-class _Progress:
-    """Rich progress bars fed by ``(sequence, stage, advance, total)`` messages: from worker
-    processes through :attr:`queue` (shown by :meth:`drain`), inline through :meth:`put`."""
-
-    def __init__(self, show: bool, queue: Any = None) -> None:
-        import queue as queue_mod
-
-        self.show = show
-        self.queue = queue if queue is not None else queue_mod.SimpleQueue()
-        self.tasks: dict[tuple[str, str], Any] = {}
-        self.progress = None
-
-    def __enter__(self) -> "_Progress":
-        if self.show:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-            self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                     TimeElapsedColumn(), transient=False)
-            self.progress.start()
-        return self
-
-    def drain(self, timeout: float = 0.0) -> None:
-        import queue as queue_mod
-
-        deadline = time.monotonic() + timeout
-        while True:
-            try:
-                item = self.queue.get(timeout=max(0.0, deadline - time.monotonic())) if timeout else self.queue.get_nowait()
-            except (queue_mod.Empty, EOFError):
-                return
-            self.put(item)
-
-    def put(self, item: tuple[str, str, int, int | None]) -> None:
-        """Show one ``(sequence, stage, advance, total)`` message now."""
-        if self.progress is None:
-            return
-        name, stage, n, total = item
-        key = (name, stage)
-        if key not in self.tasks:
-            self.tasks[key] = self.progress.add_task(f"{name} {stage}", total=total)
-        self.progress.advance(self.tasks[key], n)
-
-    def __exit__(self, *exc: Any) -> None:
-        self.drain()
-        if self.progress is not None:
-            self.progress.stop()
+    stats = run_jobs(_run_one, [(cfg, name, str(path)) for name, path in todo], workers=workers,
+                     start_method="spawn", progress=bool(cfg.get("progress", True)))
+    return {name: st for (name, _), st in zip(todo, stats)}
 
 
 def _write_splits(out_dir: Path, source: Source, names: list[str], cfg: Mapping[str, Any]) -> None:
