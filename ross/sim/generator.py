@@ -73,20 +73,15 @@ def run(cfg: DictConfig) -> list[Path]:
                  "config": sim_dict}
     todo = [i for i, n in enumerate(names) if not (out / n / META).is_file()]
     paths = [out / n for n in names]
-    if todo:
-        _run_jobs(cfg, sim_dict, names, todo, out, meta_base)
+    jobs = [(sim_dict, int(cfg.seed), i, str(out / names[i]), dict(meta_base, sequence=names[i])) for i in todo]
+    # fork, as the twin always has: its workers start at once with the parent's imports (numpy,
+    # scipy, cv2) and need no `__main__` guard in a calling script; spawn is for parents with threads
+    run_jobs(_write_one, jobs, workers=int(cfg.workers), start_method="fork", progress=bool(cfg.progress))
     if cfg.export == "rosbag2":
         export_rosbags(paths)
     if bool(cfg.preview):
         write_previews(cfg, paths[0], out / "preview")
     return paths
-
-
-def _run_jobs(cfg: DictConfig, sim_dict: dict, names: list[str], todo: list[int], out: Path, meta_base: dict) -> None:
-    jobs = [(sim_dict, int(cfg.seed), i, str(out / names[i]), dict(meta_base, sequence=names[i])) for i in todo]
-    # fork, as the twin always has: its workers start at once with the parent's imports (numpy,
-    # scipy, cv2) and need no `__main__` guard in a calling script; spawn is for parents with threads
-    run_jobs(_write_one, jobs, workers=int(cfg.workers), start_method="fork", progress=bool(cfg.progress))
 
 
 def export_rosbags(paths: list[Path]) -> None:
