@@ -248,7 +248,6 @@ def test_fewer_than_three_targets_names_what_was_found_where():
     from ross.config import compose
 
     cfg = compose("calib", ["raw_dir=x", "out=y"])
-    e = np.zeros(0)
     st = StopTargets(index=0, t0_us=1, t1_us=2, radar_range_m=np.array([18.0, 22.0]),
                      radar_azimuth_rad=np.array([0.1, 6.0]), radar_sigma_m=np.full((2, 2), 0.01),
                      radar_energy_db=np.zeros(2), radar_scans=np.array([5, 5]),
