@@ -81,6 +81,20 @@ def test_a_registered_rule_is_selected_by_name_and_runs_label_generation(lowest_
         P.register_rule("lowest_test")(lambda c: c.start)
 
 
+def test_a_rule_module_named_in_imports_is_imported_and_registers_its_rule(tmp_path, monkeypatch):
+    (tmp_path / "my_rules_test.py").write_text(
+        "from ross.datasets.labelgen.projection import register_rule, majority\n"
+        "register_rule('imported_test')(majority)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    try:
+        cfg = P.ProjectionConfig.from_config({"rule": "imported_test", "imports": ["my_rules_test"]})
+        assert cfg.rule in P.RULES
+    finally:
+        P.RULES.pop("imported_test", None)
+    with pytest.raises(Exception, match="cannot import 'no_such_rules'"):
+        P.ProjectionConfig.from_config({"rule": "majority", "imports": ["no_such_rules"]})
+
+
 def test_an_unknown_rule_is_refused_with_the_choices():
     with pytest.raises(Exception, match="beam_highest"):
         P.ProjectionConfig.from_config({"rule": "tallest"})

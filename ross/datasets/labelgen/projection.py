@@ -19,7 +19,8 @@ with :func:`register_rule`:
 Ties of a majority go to the smallest RELLIS-3D id. A new rule is a function of the
 :class:`Columns` (the voxels grouped by pixel) returning a label index per pixel, registered by
 name (``@register_rule("name")``, ``beam_only=True`` to see only the beam's voxels); give it a
-``conf/labels/projection/<name>.yaml`` to select it with ``projection=<name>``. ``valid`` marks pixels that got a label
+``conf/labels/projection/<name>.yaml`` to select it with ``projection=<name>``, whose
+``imports: [module]`` names the module that registers it (imported in every worker process). ``valid`` marks pixels that got a label
 from at least one voxel, optionally dilated by ``valid_dilation_px`` (the added pixels take
 the label of the nearest supported pixel), and never beyond the radar's maximum range.
 """
@@ -27,6 +28,7 @@ the label of the nearest supported pixel), and never beyond the radar's maximum 
 from __future__ import annotations
 
 import functools
+import importlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -58,11 +60,17 @@ class ProjectionConfig:
     valid_dilation_px: int = 0
     per_azimuth_pose: bool = True
     max_range_m: float | None = None
+    imports: Sequence[str] = ()  # modules that register rules, imported first (also in each worker)
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any]) -> "ProjectionConfig":
         known = {k: cfg[k] for k in cls.__dataclass_fields__ if k in cfg}
         out = cls(**known)
+        for module in out.imports or ():
+            try:
+                importlib.import_module(str(module))
+            except ImportError as e:
+                raise RossConfigError(f"projection.imports: cannot import {module!r} ({e})") from None
         if out.rule not in RULES:
             raise RossConfigError(f"projection.rule={out.rule!r}; expected one of {', '.join(sorted(RULES))}")
         out.height_band_m = tuple(float(v) for v in out.height_band_m)  # type: ignore[assignment]
