@@ -160,7 +160,7 @@ def test_a_killed_run_leaves_nothing_half_written_and_resumes(raw, tmp_path, mon
 
 
 def test_a_bag_of_a_sequence_gives_the_folders_labels(raw, tmp_path):
-    rosbag = pytest.importorskip("ross.sensors.rosbag")
+    rosbag = pytest.importorskip("ross.sensors.bag_writer")
     bags = tmp_path / "bags"
     rosbag.write_sequence_bag(raw / "seq_a", bags / "seq_a")
     folder_out, _ = generate_labels(_cfg(raw, tmp_path / "from_folder", sequences=["seq_a"]))
@@ -183,7 +183,7 @@ def test_a_bag_of_a_sequence_gives_the_folders_labels(raw, tmp_path):
 
 
 def test_a_bag_without_the_topics_asked_for(raw, tmp_path):
-    rosbag = pytest.importorskip("ross.sensors.rosbag")
+    rosbag = pytest.importorskip("ross.sensors.bag_writer")
     bags = tmp_path / "bags"
     rosbag.write_sequence_bag(raw / "seq_a", bags / "seq_a")
     cfg = _cfg(bags, tmp_path / "out", source={"kind": "rosbag", "topics": {"lidar": "/os1/points"}},

@@ -1,4 +1,4 @@
-"""ROS bags: a sequence folder → ROS 2 bag (and a ROS 1 bag) → BagRecording gives the same data."""
+"""ROS bags: a sequence folder → ROS 2 bag (and a ROS 1 bag) → BagReader gives the same data."""
 
 from __future__ import annotations
 
@@ -11,15 +11,10 @@ from rosbags.rosbag2 import Writer as Writer2
 
 from ross.errors import RossDataError
 from ross.sensors.lidar import LidarScan
-from ross.sensors.rosbag import (
-    BagRecording,
-    BagTopics,
-    iter_sequence_messages,
-    lidar_scan_to_pointcloud2,
-    pointcloud2_to_array,
-    write_sequence_bag,
-)
-from ross.sensors.rosbag_types import NAVTECH_MSGTYPE, typestore
+from ross.sensors.bag_reader import BagReader
+from ross.sensors.bag_types import NAVTECH_MSGTYPE, BagTopics, typestore
+from ross.sensors.bag_writer import iter_sequence_messages, write_sequence_bag
+from ross.sensors.pointcloud2 import lidar_scan_to_pointcloud2, pointcloud2_to_array
 from ross.sensors.sequence_folder import SequenceFolder
 from test_sensors_io import make_tiny_sequence
 
@@ -34,7 +29,7 @@ def bag2(sequence: SequenceFolder, tmp_path_factory: pytest.TempPathFactory) -> 
     return write_sequence_bag(sequence, tmp_path_factory.mktemp("bags") / "seq0_bag")
 
 
-def _assert_same_recording(rec: BagRecording, seq: SequenceFolder) -> None:
+def _assert_same_recording(rec: BagReader, seq: SequenceFolder) -> None:
     radar = list(rec.radar_scans())
     assert [s.stamp_us for s in radar] == seq.radar_stamps_us.tolist()
     assert rec.skipped_radar == []
@@ -68,7 +63,7 @@ def _assert_same_recording(rec: BagRecording, seq: SequenceFolder) -> None:
 def test_ros2_bag_roundtrip(sequence: SequenceFolder, bag2: Path) -> None:
     assert (bag2 / "metadata.yaml").is_file() and (bag2 / "calib.yaml").is_file()
     assert not list(bag2.parent.glob(".*tmp*"))  # the temporary folder is gone
-    rec = BagRecording(bag2)
+    rec = BagReader(bag2)
     assert rec.bag_topics == {"/ouster/points": "sensor_msgs/msg/PointCloud2", "/imu/data": "sensor_msgs/msg/Imu",
                               "/navtech/fft_data": NAVTECH_MSGTYPE}
     _assert_same_recording(rec, sequence)
@@ -89,31 +84,31 @@ def test_ros1_bag_reads_the_same(sequence: SequenceFolder, tmp_path: Path) -> No
                 conns[topic] = writer.add_connection(topic, msgtype, typestore=store)
             writer.write(conns[topic], t_ns, store.serialize_ros1(msg, msgtype))
     (tmp_path / "seq0.calib.yaml").write_text((sequence.path / "calib.yaml").read_text())
-    _assert_same_recording(BagRecording(bag), sequence)
+    _assert_same_recording(BagReader(bag), sequence)
 
 
 def test_custom_topics_and_missing_topic_error(sequence: SequenceFolder, tmp_path: Path) -> None:
     topics = BagTopics(lidar="/os1/cloud", imu=None, radar="/radar/azimuths")
     bag = write_sequence_bag(sequence, tmp_path / "custom", topics=topics)
-    rec = BagRecording(bag, topics=topics)
+    rec = BagReader(bag, topics=topics)
     assert set(rec.bag_topics) == {"/os1/cloud", "/radar/azimuths"}
     assert len(list(rec.radar_scans())) == 3
     with pytest.raises(RossDataError) as err:
-        BagRecording(bag)  # default topics: the lidar, imu and radar names are not in the bag
+        BagReader(bag)  # default topics: the lidar, imu and radar names are not in the bag
     msg = str(err.value)
     assert str(bag) in msg and "/ouster/points" in msg and "/imu/data" in msg and "/navtech/fft_data" in msg
     assert "/os1/cloud" in msg and "/radar/azimuths" in msg  # the topics it has
     with pytest.raises(RossDataError, match="expected sensor_msgs/msg/PointCloud2"):
-        BagRecording(bag, topics=BagTopics(lidar="/radar/azimuths", imu=None, radar=None))
+        BagReader(bag, topics=BagTopics(lidar="/radar/azimuths", imu=None, radar=None))
     with pytest.raises(RossDataError, match="without Navtech fields"):
-        BagRecording(bag, topics=BagTopics(lidar=None, imu=None, radar="/os1/cloud"))
+        BagReader(bag, topics=BagTopics(lidar=None, imu=None, radar="/os1/cloud"))
     with pytest.raises(RossDataError, match="no imu topic configured"):
         rec.imu()
     with pytest.raises(RossDataError, match="bag not found"):
-        BagRecording(tmp_path / "nope")
+        BagReader(tmp_path / "nope")
     (tmp_path / "junk").mkdir()
     with pytest.raises(RossDataError, match="neither a ROS 2 bag"):
-        BagRecording(tmp_path / "junk")
+        BagReader(tmp_path / "junk")
 
 
 def test_radar_needs_bin_size(sequence: SequenceFolder, bag2: Path, tmp_path: Path) -> None:
@@ -122,12 +117,12 @@ def test_radar_needs_bin_size(sequence: SequenceFolder, bag2: Path, tmp_path: Pa
     bare = tmp_path / "bare"
     shutil.copytree(bag2, bare)
     (bare / "calib.yaml").unlink()
-    rec = BagRecording(bare)
+    rec = BagReader(bare)
     assert rec.calib is None
     with pytest.raises(RossDataError, match="bin size unknown"):
         next(rec.radar_scans())
     # without calib: encoder size inferred from the angle field, completeness from coverage
-    scans = list(BagRecording(bare, resolution_m=0.25).radar_scans())
+    scans = list(BagReader(bare, resolution_m=0.25).radar_scans())
     assert [s.stamp_us for s in scans] == sequence.radar_stamps_us.tolist()
     assert scans[0].encoder_size == 5600
 
@@ -142,11 +137,11 @@ def test_partial_revolutions_are_skipped(sequence: SequenceFolder, tmp_path: Pat
         conn = writer.add_connection("/navtech/fft_data", NAVTECH_MSGTYPE, typestore=store)
         for _, msgtype, t_ns, msg in msgs:
             writer.write(conn, t_ns, store.serialize_cdr(msg, msgtype))
-    rec = BagRecording(bag, topics=BagTopics(lidar=None, imu=None), calib=sequence.calib)
+    rec = BagReader(bag, topics=BagTopics(lidar=None, imu=None), calib=sequence.calib)
     scans = list(rec.radar_scans())
     assert [s.stamp_us for s in scans] == sequence.radar_stamps_us.tolist()[1:2]
     assert len(rec.skipped_radar) == 2
-    rec2 = BagRecording(bag, topics=BagTopics(lidar=None, imu=None), resolution_m=0.25)  # no calib: coverage rule
+    rec2 = BagReader(bag, topics=BagTopics(lidar=None, imu=None), resolution_m=0.25)  # no calib: coverage rule
     assert [s.stamp_us for s in rec2.radar_scans()] == sequence.radar_stamps_us.tolist()[1:2]
 
 
@@ -189,7 +184,7 @@ def test_plain_ouster_cloud_without_label(tmp_path: Path) -> None:
     with Writer2(bag, version=9) as writer:
         conn = writer.add_connection("/ouster/points", "sensor_msgs/msg/PointCloud2", typestore=store)
         writer.write(conn, 1, store.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))
-    (scan,) = BagRecording(bag, topics=BagTopics(imu=None, radar=None)).lidar_scans()
+    (scan,) = BagReader(bag, topics=BagTopics(imu=None, radar=None)).lidar_scans()
     assert scan.stamp_us == 1_700_000_000_123_456 and scan.labels is None
     np.testing.assert_array_equal(scan.points[:, 0], ref["arr"]["x"])
     np.testing.assert_array_equal(scan.points[:, 3], ref["arr"]["intensity"])

@@ -85,10 +85,10 @@ def run(cfg: DictConfig) -> list[Path]:
 
 
 def export_rosbags(paths: list[Path]) -> None:
-    """Write each sequence as a ROS 2 bag ``<out_dir>/rosbag2/<seq>/`` (ross.sensors.rosbag; atomic),
+    """Write each sequence as a ROS 2 bag ``<out_dir>/rosbag2/<seq>/`` (ross.sensors.bag_writer; atomic),
     with the twin's ``splits.yaml`` beside them, so ``ross labels source=rosbag
     raw_dir=<out_dir>/rosbag2`` names and splits its files as the folder source does."""
-    from ross.sensors.rosbag import write_sequence_bag
+    from ross.sensors.bag_writer import write_sequence_bag
 
     if not paths:
         return

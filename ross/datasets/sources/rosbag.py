@@ -1,4 +1,4 @@
-"""ROS 1 / ROS 2 bags as a source, through :class:`ross.sensors.rosbag.BagRecording`.
+"""ROS 1 / ROS 2 bags as a source, through :class:`ross.sensors.bag_reader.BagReader`.
 
 ``<raw_dir>/`` holds one recording per sequence: a ROS 2 bag folder (``metadata.yaml``), or a
 ROS 1 ``<name>.bag`` file; topic names come from ``source.topics``. Labels come from the
@@ -21,10 +21,11 @@ class BagSequence(Recording):
 
     def __init__(self, path: Path, topics: dict[str, str | None] | None = None, calib: str | None = None,
                  resolution_m: float | None = None) -> None:
-        from ross.sensors.rosbag import BagRecording, BagTopics
+        from ross.sensors.bag_reader import BagReader
+        from ross.sensors.bag_types import BagTopics
 
         bag_topics = BagTopics(**{k: v for k, v in (topics or {}).items() if k in ("lidar", "imu", "radar")})
-        self.bag = BagRecording(path, topics=bag_topics, calib=calib, resolution_m=resolution_m)
+        self.bag = BagReader(path, topics=bag_topics, calib=calib, resolution_m=resolution_m)
         if self.bag.calib is None:
             raise RossDataError(f"{path}: no calib.yaml found for the bag (in the bag folder, <stem>.calib.yaml "
                                 "or its parent folder); set source.calib")

@@ -1,4 +1,10 @@
-"""ROS message types of the project's bags, for ROS 1 and ROS 2 typestores (``rosbags``).
+"""What the project's ROS bags hold: topics, frames and message types (ROS 1 and ROS 2 ``rosbags``
+typestores), and the header helpers every message codec uses.
+
+Default topics (:class:`BagTopics`): ``/ouster/points`` (``sensor_msgs/msg/PointCloud2``, see
+:mod:`ross.sensors.pointcloud2`), ``/imu/data`` (``sensor_msgs/msg/Imu``: angular_velocity in
+rad/s, linear_acceleration in m/s², orientation unknown: ``orientation_covariance[0] = -1``),
+``/navtech/fft_data`` (one message per azimuth, see :mod:`ross.sensors.azimuth_messages`).
 
 Standard types: ``sensor_msgs/msg/PointCloud2`` (Ouster fields), ``sensor_msgs/msg/Imu``.
 Custom type, registered with ``get_types_from_msg`` + ``typestore.register``:
@@ -20,8 +26,9 @@ driver), plus a header, and with 16-bit power per range bin::
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
-from typing import Literal
+from typing import Any, Literal
 
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 from rosbags.typesys.store import Typestore
@@ -50,3 +57,39 @@ def typestore(ros: Literal[1, 2] = 2) -> Typestore:
     store = get_typestore(Stores.ROS2_HUMBLE if ros == 2 else Stores.ROS1_NOETIC)
     store.register(get_types_from_msg(NAVTECH_MSGDEF, NAVTECH_MSGTYPE))
     return store
+
+
+LIDAR_FRAME = "os_sensor"
+IMU_FRAME = "imu_link"
+RADAR_FRAME = "navtech"
+
+
+@dataclass(frozen=True)
+class BagTopics:
+    """Topic names of a recording; ``None`` means the sensor is not read / not written."""
+
+    lidar: str | None = "/ouster/points"
+    imu: str | None = "/imu/data"
+    radar: str | None = "/navtech/fft_data"
+
+    def asked(self) -> dict[str, str]:
+        return {k: v for k, v in (("lidar", self.lidar), ("imu", self.imu), ("radar", self.radar)) if v}
+
+
+def is_ros1(store: Typestore) -> bool:
+    """True for a ROS 1 typestore (its ``Header`` has ``seq``)."""
+    return "seq" in store.types["std_msgs/msg/Header"].__dataclass_fields__
+
+
+def header(store: Typestore, t_ns: int, frame_id: str) -> Any:
+    """A ``std_msgs/msg/Header`` of ``store`` stamped ``t_ns`` (ns since the UNIX epoch)."""
+    Header = store.types["std_msgs/msg/Header"]
+    stamp = store.types["builtin_interfaces/msg/Time"](sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+    if is_ros1(store):
+        return Header(seq=0, stamp=stamp, frame_id=frame_id)
+    return Header(stamp=stamp, frame_id=frame_id)
+
+
+def stamp_ns(header: Any) -> int:
+    """A header's stamp in ns since the UNIX epoch."""
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)

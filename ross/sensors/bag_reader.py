@@ -1,0 +1,149 @@
+"""Read a ROS 1 / ROS 2 bag: radar scans, LIDAR sweeps and IMU samples, with the bag's calibration.
+
+:class:`BagReader` decodes radar azimuth messages into scans
+(:func:`ross.sensors.azimuth_messages.assemble_scans`), ``PointCloud2`` into sweeps
+(:mod:`ross.sensors.pointcloud2`) and ``sensor_msgs/msg/Imu`` into
+:class:`~ross.sensors.imu.ImuData`.
+
+Calibration: a reader looks for, in order: the ``calib`` argument, ``<bag>/calib.yaml`` (bag
+folder, where :func:`ross.sensors.bag_writer.write_sequence_bag` puts it), ``<stem>.calib.yaml``
+beside a ROS 1 ``<stem>.bag``, and ``calib.yaml`` in the bag's parent folder. The radar bin size
+(``radar.resolution_m``), ``range_offset_m``, ``encoder_size`` and ``azimuths`` come from it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import closing
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+
+from ross.errors import RossDataError
+from ross.sensors.azimuth_messages import assemble_scans
+from ross.sensors.bag_types import IMU_MSGTYPE, POINTCLOUD2_MSGTYPE, BagTopics, stamp_ns, typestore
+from ross.sensors.imu import ImuData
+from ross.sensors.lidar import LidarScan
+from ross.sensors.navtech import PolarScan
+from ross.sensors.pointcloud2 import pointcloud2_to_lidar_scan
+from ross.sensors.sequence_folder import Calib, read_calib
+
+__all__ = ["BagReader"]
+
+
+def _find_calib(path: Path) -> Path | None:
+    candidates = [path / "calib.yaml"] if path.is_dir() else [path.with_name(path.stem + ".calib.yaml")]
+    candidates.append(path.parent / "calib.yaml")
+    return next((c for c in candidates if c.is_file()), None)
+
+
+class BagReader:
+    """A ROS 1 (``.bag`` file, or a folder of them) or ROS 2 (bag folder) bag.
+
+    Iterate :meth:`radar_scans` and :meth:`lidar_scans` (each in time order), read :meth:`imu`,
+    and use :attr:`calib` (None when no calib.yaml is found and none was given). A bag that
+    lacks an asked-for topic raises :class:`RossDataError` naming the bag, the missing topics
+    and the topics it has. ``resolution_m`` overrides the radar bin size of the calib.
+    Incomplete radar revolutions are skipped and listed in :attr:`skipped_radar`.
+    """
+
+    def __init__(self, path: str | Path, topics: BagTopics = BagTopics(), calib: Calib | str | Path | None = None,
+                 *, resolution_m: float | None = None) -> None:
+        self.path = Path(path)
+        self.topics = topics
+        self.name = self.path.stem if self.path.is_file() else self.path.name
+        if not self.path.exists():
+            raise RossDataError(f"{self.path}: bag not found")
+        if self.path.is_dir() and not (self.path / "metadata.yaml").is_file():
+            self._paths = sorted(self.path.glob("*.bag"))
+            if not self._paths:
+                raise RossDataError(f"{self.path}: neither a ROS 2 bag folder (metadata.yaml) nor a folder of ROS 1 .bag files")
+        else:
+            self._paths = [self.path]
+        if isinstance(calib, Calib):
+            self.calib: Calib | None = calib
+        elif calib is not None:
+            self.calib = read_calib(calib)
+        else:
+            found = _find_calib(self.path)
+            self.calib = read_calib(found) if found else None
+        self.resolution_m = None if resolution_m is None else float(resolution_m)
+        self.skipped_radar: list[tuple[int, int, str]] = []
+        with closing(self._open()) as reader:
+            self.bag_topics: dict[str, str] = {t: info.msgtype for t, info in reader.topics.items()}
+            fielddefs = reader.typestore.fielddefs
+        self._check_topics(fielddefs)
+
+    def _check_topics(self, fielddefs: dict[str, Any]) -> None:
+        asked = self.topics.asked()
+        missing = {kind: t for kind, t in asked.items() if t not in self.bag_topics}
+        if missing:
+            have = ", ".join(f"{t} ({m})" for t, m in sorted(self.bag_topics.items())) or "none"
+            want = ", ".join(f"{kind}={t}" for kind, t in missing.items())
+            raise RossDataError(f"{self.path}: bag lacks the topics asked for: {want}; topics in the bag: {have}")
+        expect = {"lidar": POINTCLOUD2_MSGTYPE, "imu": IMU_MSGTYPE}
+        for kind, topic in asked.items():
+            msgtype = self.bag_topics[topic]
+            if kind in expect and msgtype != expect[kind]:
+                raise RossDataError(f"{self.path}: topic {topic} ({kind}) has type {msgtype}, expected {expect[kind]}")
+            if kind == "radar":
+                fields = {f[0] for f in fielddefs.get(msgtype, ((), []))[1]}
+                if not {"azimuth", "data"} <= fields:
+                    raise RossDataError(f"{self.path}: radar topic {topic} has type {msgtype} without Navtech "
+                                        "fields 'azimuth' and 'data'")
+
+    def _open(self) -> AnyReader:
+        try:
+            reader = AnyReader(self._paths, default_typestore=typestore(2))
+            reader.open()
+        except Exception as e:  # rosbags raises several reader-specific errors
+            raise RossDataError(f"{self.path}: not a readable ROS bag ({e})") from None
+        return reader
+
+    def _messages(self, topic: str) -> Iterator[tuple[int, Any]]:
+        with closing(self._open()) as reader:
+            conns = [c for c in reader.connections if c.topic == topic]
+            for conn, t_ns, raw in reader.messages(connections=conns):
+                yield t_ns, reader.deserialize(raw, conn.msgtype)
+
+    def lidar_scans(self) -> Iterator[LidarScan]:
+        """LIDAR sweeps in bag order (stamp = header stamp = sweep start, us)."""
+        if not self.topics.lidar:
+            raise RossDataError(f"{self.path}: no lidar topic configured")
+        for t_ns, msg in self._messages(self.topics.lidar):
+            yield pointcloud2_to_lidar_scan(msg, f"{self.path}: {self.topics.lidar} at {t_ns} ns")
+
+    def imu(self) -> ImuData:
+        """All IMU samples (header stamps, us), sorted by time."""
+        if not self.topics.imu:
+            raise RossDataError(f"{self.path}: no imu topic configured")
+        t, gyro, accel = [], [], []
+        for _, msg in self._messages(self.topics.imu):
+            t.append(stamp_ns(msg.header) // 1000)
+            w, a = msg.angular_velocity, msg.linear_acceleration
+            gyro.append((w.x, w.y, w.z))
+            accel.append((a.x, a.y, a.z))
+        t_us = np.asarray(t, dtype=np.int64)
+        order = np.argsort(t_us, kind="stable")
+        return ImuData(t_us=t_us[order], gyro=np.asarray(gyro, dtype=np.float64).reshape(-1, 3)[order],
+                       accel=np.asarray(accel, dtype=np.float64).reshape(-1, 3)[order])
+
+    def _radar_params(self) -> tuple[float | None, float, int | None, int | None]:
+        if self.calib is None:
+            return self.resolution_m, 0.0, None, None
+        res, offset, enc = self.calib.radar_params()
+        az = self.calib.radar.get("azimuths")
+        return (self.resolution_m if self.resolution_m is not None else res, offset, enc,
+                None if az is None else int(az))
+
+    def radar_scans(self) -> Iterator[PolarScan]:
+        """Complete radar revolutions in time order, assembled from per-azimuth messages."""
+        if not self.topics.radar:
+            raise RossDataError(f"{self.path}: no radar topic configured")
+        resolution, range_offset, encoder_size, azimuths = self._radar_params()
+        messages = (msg for _, msg in self._messages(self.topics.radar))
+        yield from assemble_scans(messages, where=str(self.path), resolution_m=resolution,
+                                  range_offset_m=range_offset, encoder_size=encoder_size, azimuths=azimuths,
+                                  skipped=self.skipped_radar)
