@@ -26,7 +26,7 @@ from ross.calib.pipeline import collect_stops, match_all, solve
 from ross.calib.refine import fit_energy_model, target_features
 from ross.config import compose
 from ross.geometry import to_xyz_rpy
-from ross.sensors.sequence_folder import SequenceFolder
+from ross.sensors.twin_folder import TwinFolder
 from ross.sim.sequence import VERSION as SIM_VERSION
 
 PARAMS = ("x", "y", "z", "roll", "pitch", "yaw")
@@ -63,7 +63,7 @@ def stops_of(root: Path, seed: int, cfg, generate: bool):
         from ross.sim import generate as gen
 
         gen(out, preset="calib", seed=seed, overrides=["progress=false", "workers=1"])
-    seq = SequenceFolder(out / "seq_00")
+    seq = TwinFolder(out / "seq_00")
     cache = out / "calib_stops.pkl"
     if cache.is_file():
         stops, notes = pickle.loads(cache.read_bytes())

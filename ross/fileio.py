@@ -63,3 +63,11 @@ def read_yaml(path: str | Path) -> Any:
 def write_yaml(path: Path, data: dict[str, Any]) -> None:
     """Write YAML atomically (temporary name, then rename)."""
     write_text(path, yaml.safe_dump(data, sort_keys=False))
+
+
+def list_stamps(folder: Path, suffix: str) -> np.ndarray:
+    """Sorted int64 stamps of the files ``<stamp><suffix>`` in ``folder`` (none if it is missing)."""
+    if not folder.is_dir():
+        return np.zeros(0, dtype=np.int64)
+    names = [p.name[: -len(suffix)] for p in folder.iterdir() if p.name.endswith(suffix)]
+    return np.array(sorted(int(n) for n in names if n.isdigit()), dtype=np.int64)

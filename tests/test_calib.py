@@ -350,9 +350,10 @@ def tiny_calib(tmp_path_factory) -> Path:
 
 def test_ross_calib_end_to_end_and_a_moving_stop_is_skipped(tiny_calib, tmp_path, capsys):
     from ross.cli import main
-    from ross.sensors.sequence_folder import SequenceFolder, read_calib
+    from ross.sensors.calib_yaml import read_calib
+    from ross.sensors.twin_folder import TwinFolder
 
-    seq = SequenceFolder(tiny_calib / "seq_00")
+    seq = TwinFolder(tiny_calib / "seq_00")
     out = tmp_path / "calib.yaml"
     assert main(["calib", f"raw_dir={tiny_calib}", f"out={out}", "progress=false", "min_stop_s=1.0"]) == 0
     text = capsys.readouterr().out
@@ -396,11 +397,11 @@ def test_accuracy_on_the_calib_preset(tmp_path):
     from ross.calib.pipeline import calibrate
     from ross.calib.refine import load_energy_model
     from ross.config import compose
-    from ross.sensors.sequence_folder import SequenceFolder
+    from ross.sensors.twin_folder import TwinFolder
     from ross.sim import generate
 
     cfg = compose("calib", ["raw_dir=x", "out=y"])
-    seq = SequenceFolder(generate(tmp_path / "s0", preset="calib", seed=0, overrides=["progress=false"])[0])
+    seq = TwinFolder(generate(tmp_path / "s0", preset="calib", seed=0, overrides=["progress=false"])[0])
     res = calibrate(seq, cfg, energy_model=load_energy_model(cfg.energy_model))
     truth = to_xyz_rpy(seq.truth_calib.T_radar_lidar)
     d = to_xyz_rpy(res.T_final) - truth

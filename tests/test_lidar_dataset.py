@@ -27,7 +27,8 @@ from ross.datasets.lidar import (
 )
 from ross.errors import RossConfigError, RossDataError
 from ross.sensors.lidar import write_bin, write_label
-from ross.sensors.sequence_folder import Calib, SequenceFolder, SequenceFolderWriter
+from ross.sensors.calib_yaml import Calib
+from ross.sensors.twin_folder import TwinFolder, TwinFolderWriter
 from ross.taxonomy import IGNORE_INDEX, NAME_TO_ID, RELLIS_IDS
 from ross.utils.instantiate import instantiate
 
@@ -107,7 +108,7 @@ def test_semantickitti_layout(tmp_path):
 
 
 def _twin_seq(root: Path, name: str, n_scans: int, train: int) -> None:
-    w = SequenceFolderWriter(root / name)
+    w = TwinFolderWriter(root / name)
     w.write_calib(Calib(np.eye(4), lidar={"beams": 2, "columns": 3, "fov_deg": 10.0}))
     for k in range(n_scans):
         _write(root / name / "lidar" / f"{100 + k}.bin", root / name / "lidar_labels" / f"{100 + k}.label",
@@ -300,7 +301,7 @@ def twin(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_beam_subsampling_halves_a_twin_sweep(twin):
-    seq = SequenceFolder(twin / "seq_00")
+    seq = TwinFolder(twin / "seq_00")
     sweep = seq.read_lidar(int(seq.lidar_stamps_us[0]))
     (scan,) = split_scans(get_layout("twin"), twin, ["seq_00"])[:1]
     assert scan.sensor == BeamSpec(beams=128, fov_deg=45.0, order="row_major")

@@ -11,7 +11,7 @@ import pytest
 
 from ross.cli import main as ross_main
 from ross.sensors.navtech import PolarToCartesian, read_polar_png
-from ross.sensors.sequence_folder import SequenceFolder
+from ross.sensors.twin_folder import TwinFolder
 from test_sensors_io import make_tiny_sequence
 
 
@@ -68,8 +68,8 @@ def test_synthetic_oxford8_needs_bin_size(tmp_path: Path, capsys: pytest.Capture
     assert want.max() > 255
 
 
-def test_ross16_in_sequence_folder(tmp_path: Path) -> None:
-    seq = SequenceFolder(make_tiny_sequence(tmp_path / "seq0", bins=64))
+def test_ross16_in_twin_folder(tmp_path: Path) -> None:
+    seq = TwinFolder(make_tiny_sequence(tmp_path / "seq0", bins=64))
     out = tmp_path / "cart"
     assert _cart(str(seq.path / "radar"), "--out-dir", str(out), "--resolution-m", "0.5", "--size-px", "48") == 0
     assert len(list(out.iterdir())) == len(seq.radar_stamps_us)
@@ -80,7 +80,7 @@ def test_ross16_in_sequence_folder(tmp_path: Path) -> None:
 
 
 def test_ross16_outside_a_sequence(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    seq = SequenceFolder(make_tiny_sequence(tmp_path / "seq0"))
+    seq = TwinFolder(make_tiny_sequence(tmp_path / "seq0"))
     stamp = int(seq.radar_stamps_us[0])
     loose = tmp_path / "loose"
     loose.mkdir()

@@ -1,4 +1,4 @@
-"""ROS bags: a sequence folder → ROS 2 bag (and a ROS 1 bag) → BagReader gives the same data."""
+"""ROS bags: a twin folder → ROS 2 bag (and a ROS 1 bag) → BagReader gives the same data."""
 
 from __future__ import annotations
 
@@ -15,21 +15,21 @@ from ross.sensors.bag_reader import BagReader
 from ross.sensors.bag_types import NAVTECH_MSGTYPE, BagTopics, typestore
 from ross.sensors.bag_writer import iter_sequence_messages, write_sequence_bag
 from ross.sensors.pointcloud2 import lidar_scan_to_pointcloud2, pointcloud2_to_array
-from ross.sensors.sequence_folder import SequenceFolder
+from ross.sensors.twin_folder import TwinFolder
 from test_sensors_io import make_tiny_sequence
 
 
 @pytest.fixture(scope="module")
-def sequence(tmp_path_factory: pytest.TempPathFactory) -> SequenceFolder:
-    return SequenceFolder(make_tiny_sequence(tmp_path_factory.mktemp("seq") / "seq0"))
+def sequence(tmp_path_factory: pytest.TempPathFactory) -> TwinFolder:
+    return TwinFolder(make_tiny_sequence(tmp_path_factory.mktemp("seq") / "seq0"))
 
 
 @pytest.fixture(scope="module")
-def bag2(sequence: SequenceFolder, tmp_path_factory: pytest.TempPathFactory) -> Path:
+def bag2(sequence: TwinFolder, tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_sequence_bag(sequence, tmp_path_factory.mktemp("bags") / "seq0_bag")
 
 
-def _assert_same_recording(rec: BagReader, seq: SequenceFolder) -> None:
+def _assert_same_recording(rec: BagReader, seq: TwinFolder) -> None:
     radar = list(rec.radar_scans())
     assert [s.stamp_us for s in radar] == seq.radar_stamps_us.tolist()
     assert rec.skipped_radar == []
@@ -60,7 +60,7 @@ def _assert_same_recording(rec: BagReader, seq: SequenceFolder) -> None:
     np.testing.assert_array_equal(rec.calib.T_radar_lidar, seq.calib.T_radar_lidar)
 
 
-def test_ros2_bag_roundtrip(sequence: SequenceFolder, bag2: Path) -> None:
+def test_ros2_bag_roundtrip(sequence: TwinFolder, bag2: Path) -> None:
     assert (bag2 / "metadata.yaml").is_file() and (bag2 / "calib.yaml").is_file()
     assert not list(bag2.parent.glob(".*tmp*"))  # the temporary folder is gone
     rec = BagReader(bag2)
@@ -69,12 +69,12 @@ def test_ros2_bag_roundtrip(sequence: SequenceFolder, bag2: Path) -> None:
     _assert_same_recording(rec, sequence)
 
 
-def test_ros2_bag_refuses_overwrite(sequence: SequenceFolder, bag2: Path) -> None:
+def test_ros2_bag_refuses_overwrite(sequence: TwinFolder, bag2: Path) -> None:
     with pytest.raises(RossDataError, match="already exists"):
         write_sequence_bag(sequence, bag2)
 
 
-def test_ros1_bag_reads_the_same(sequence: SequenceFolder, tmp_path: Path) -> None:
+def test_ros1_bag_reads_the_same(sequence: TwinFolder, tmp_path: Path) -> None:
     store = typestore(1)
     bag = tmp_path / "seq0.bag"
     with Writer1(bag) as writer:
@@ -87,7 +87,7 @@ def test_ros1_bag_reads_the_same(sequence: SequenceFolder, tmp_path: Path) -> No
     _assert_same_recording(BagReader(bag), sequence)
 
 
-def test_custom_topics_and_missing_topic_error(sequence: SequenceFolder, tmp_path: Path) -> None:
+def test_custom_topics_and_missing_topic_error(sequence: TwinFolder, tmp_path: Path) -> None:
     topics = BagTopics(lidar="/os1/cloud", imu=None, radar="/radar/azimuths")
     bag = write_sequence_bag(sequence, tmp_path / "custom", topics=topics)
     rec = BagReader(bag, topics=topics)
@@ -111,7 +111,7 @@ def test_custom_topics_and_missing_topic_error(sequence: SequenceFolder, tmp_pat
         BagReader(tmp_path / "junk")
 
 
-def test_radar_needs_bin_size(sequence: SequenceFolder, bag2: Path, tmp_path: Path) -> None:
+def test_radar_needs_bin_size(sequence: TwinFolder, bag2: Path, tmp_path: Path) -> None:
     import shutil
 
     bare = tmp_path / "bare"
@@ -127,7 +127,7 @@ def test_radar_needs_bin_size(sequence: SequenceFolder, bag2: Path, tmp_path: Pa
     assert scans[0].encoder_size == 5600
 
 
-def test_partial_revolutions_are_skipped(sequence: SequenceFolder, tmp_path: Path) -> None:
+def test_partial_revolutions_are_skipped(sequence: TwinFolder, tmp_path: Path) -> None:
     """A real recording starts and ends mid-turn: only complete revolutions come out."""
     store = typestore(2)
     msgs = [m for m in iter_sequence_messages(sequence, topics=BagTopics(lidar=None, imu=None), store=store)]

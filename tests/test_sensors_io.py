@@ -20,7 +20,8 @@ from ross.sensors.poses import (
     write_stamped_poses,
     write_tum_poses,
 )
-from ross.sensors.sequence_folder import Calib, SequenceFolder, SequenceFolderWriter
+from ross.sensors.calib_yaml import Calib
+from ross.sensors.twin_folder import TwinFolder, TwinFolderWriter
 from ross.fileio import atomic_path, read_yaml, write_png, write_text, write_yaml
 
 RELLIS_CLASSES = {0, 3, 4, 17, 18, 19, 23, 31, 33}
@@ -41,7 +42,7 @@ def make_tiny_sequence(path: Path, *, n_radar: int = 3, n_lidar: int = 4, azimut
     rng = np.random.default_rng(seed)
     enc_size = 5600
     t0 = 1_700_000_000_000_000
-    w = SequenceFolderWriter(path)
+    w = TwinFolderWriter(path)
     calib = Calib(T_radar_lidar=np.eye(4), T_imu_lidar=np.eye(4),
                   radar={"resolution_m": 0.25, "range_offset_m": 0.0, "encoder_size": enc_size,
                          "azimuths": azimuths, "bins": bins},
@@ -175,9 +176,9 @@ def test_malformed_trajectory(tmp_path: Path, content: str, match: str) -> None:
 # ----------------------------------------------------------------------------- sequence folder
 
 
-def test_sequence_folder_roundtrip(tmp_path: Path) -> None:
+def test_twin_folder_roundtrip(tmp_path: Path) -> None:
     path = make_tiny_sequence(tmp_path / "seq0")
-    seq = SequenceFolder(path)
+    seq = TwinFolder(path)
     assert seq.name == "seq0" and len(seq.radar_stamps_us) == 3 and len(seq.lidar_stamps_us) == 4
     assert seq.calib.radar["resolution_m"] == 0.25 and seq.truth_calib is not None
     np.testing.assert_allclose(seq.calib.T_radar_lidar[:3, 3], [-0.3, 0.0, 0.4])
@@ -204,7 +205,7 @@ def test_radar_without_bin_size_in_calib_is_one_clear_error(tmp_path: Path) -> N
     calib = Calib.from_dict(read_yaml(path / "calib.yaml"), "calib")
     del calib.radar["resolution_m"]
     write_yaml(path / "calib.yaml", calib.to_dict())
-    seq = SequenceFolder(path)
+    seq = TwinFolder(path)
     with pytest.raises(RossDataError, match="needs resolution_m"):
         seq.read_radar(int(seq.radar_stamps_us[0]))
 
@@ -224,15 +225,15 @@ def test_incomplete_sequence_refused(tmp_path: Path) -> None:
     path = make_tiny_sequence(tmp_path / "seq0")
     (path / "meta.yaml").unlink()
     with pytest.raises(RossDataError, match="incomplete sequence"):
-        SequenceFolder(path)
+        TwinFolder(path)
     with pytest.raises(RossDataError, match="not found"):
-        SequenceFolder(tmp_path / "nope")
+        TwinFolder(tmp_path / "nope")
 
 
 def test_writer_refuses_complete_and_clears_leftovers(tmp_path: Path) -> None:
     path = make_tiny_sequence(tmp_path / "seq0")
     with pytest.raises(RossDataError, match="already complete"):
-        SequenceFolderWriter(path)
+        TwinFolderWriter(path)
     (path / "meta.yaml").unlink()
-    SequenceFolderWriter(path)  # a killed run's leftovers are cleared
+    TwinFolderWriter(path)  # a killed run's leftovers are cleared
     assert not any((path / "radar").iterdir())

@@ -12,7 +12,7 @@ import yaml
 from ross.errors import RossError
 from ross.geometry import interpolate_poses, invert, to_xyz_rpy
 from ross.sensors.navtech import PolarToCartesian, encode_polar_png, read_polar_png, xy_to_pixel
-from ross.sensors.sequence_folder import SequenceFolder
+from ross.sensors.twin_folder import TwinFolder
 from ross.sim.generator import generate, load_config
 from ross.sim.sequence import build_sequence_world, mounting_error
 from ross.taxonomy import BUSHES, GROUND, NAME_TO_ID, OBSTACLES, RELLIS_IDS
@@ -49,7 +49,7 @@ def test_same_seed_same_bytes_any_workers(tmp_path):
 def test_layout_and_round_trips(quick):
     splits = yaml.safe_load((quick / "splits.yaml").read_text())
     assert splits == {"train": ["seq_00"], "val": ["seq_01"]}
-    seq = SequenceFolder(quick / "seq_00")
+    seq = TwinFolder(quick / "seq_00")
     assert {"preset", "seed", "config", "version", "truth_grid"} <= set(seq.meta)
     assert seq.meta["preset"] == "quick" and seq.meta["truth_grid"] == {"size_px": 64, "resolution_m": 0.5}
     assert len(seq.radar_stamps_us) == 8 and len(seq.lidar_stamps_us) >= 20
@@ -97,7 +97,7 @@ def test_layout_and_round_trips(quick):
 def test_ground_points_lie_on_terrain(quick):
     cfg = load_config(["preset=quick", f"out_dir={quick}"])
     world, _, _, _ = build_sequence_world(cfg, 0, 0)
-    seq = SequenceFolder(quick / "seq_00")
+    seq = TwinFolder(quick / "seq_00")
     t_pose, T_wl = seq.truth_poses("lidar")
     ground_ids = [NAME_TO_ID[n] for n in GROUND]
     for stamp in seq.lidar_stamps_us[::7]:
@@ -112,7 +112,7 @@ def test_ground_points_lie_on_terrain(quick):
 
 
 def test_imu_integration_follows_truth(quick):
-    seq = SequenceFolder(quick / "seq_01")
+    seq = TwinFolder(quick / "seq_01")
     imu = seq.read_imu()
     t_us, T = seq.truth_poses("imu")
     t = (t_us - t_us[0]) * 1e-6
@@ -144,7 +144,7 @@ def _class_values(quick: Path) -> dict[str, np.ndarray]:
             grp[NAME_TO_ID[n]] = gi
     vals: dict[str, list] = {k: [] for k in groups}
     for name in ("seq_00", "seq_01"):
-        seq = SequenceFolder(quick / name)
+        seq = TwinFolder(quick / name)
         size, res = seq.meta["truth_grid"]["size_px"], seq.meta["truth_grid"]["resolution_m"]
         p2c = PolarToCartesian(size, res)
         t_pose, T_wr = seq.truth_poses("radar")
@@ -226,14 +226,14 @@ def test_resume_refuse_and_overwrite(tmp_path):
     (out / "seq_00" / "imu.csv").write_text("garbage")
     generate(out, preset="quick", seed=1, overrides=TINY)
     assert (out / "seq_00" / "meta.yaml").is_file() and done.stat().st_mtime_ns == mtime
-    SequenceFolder(out / "seq_00").read_imu()
+    TwinFolder(out / "seq_00").read_imu()
     with pytest.raises(RossError, match="different configuration"):
         generate(out, preset="quick", seed=2, overrides=TINY)
     stale_bag = out / "rosbag2" / "seq_00" / "seq_00.mcap"  # an export of the old configuration
     stale_bag.parent.mkdir(parents=True)
     stale_bag.write_bytes(b"old")
     generate(out, preset="quick", seed=2, overrides=TINY + ["overwrite=true"])
-    assert SequenceFolder(out / "seq_01").meta["seed"] == 2
+    assert TwinFolder(out / "seq_01").meta["seed"] == 2
     assert not stale_bag.exists()  # not kept beside sequences it no longer matches
 
 
@@ -242,7 +242,7 @@ def test_replay_real_warthog_trajectory(tmp_path, realdata):
     out = generate(tmp_path / "r", preset="quick", seed=0,
                    overrides=["sequences.radar_scans=[12]", "sequences.train=1", f"trajectory.file={path}",
                               "progress=false", "lidar.columns=512"])
-    seq = SequenceFolder(out[0])
+    seq = TwinFolder(out[0])
     t, T = seq.truth_poses("base")
     from ross.sensors.poses import read_stamped_poses
 
@@ -261,7 +261,7 @@ def test_calib_scene_reflectors_stand_out(tmp_path):
     # from the far reflector (measured 33 k instead of 46 k peak power), which ross calib must handle
     nominal = ["sequences.radar_scans=[2]", "~mounting.error"]
     out = generate(tmp_path / "c", preset="calib", seed=0, overrides=[*nominal, "progress=false"])
-    seq = SequenceFolder(out[0])
+    seq = TwinFolder(out[0])
     cfg = load_config(["preset=calib", f"out_dir={tmp_path / 'c'}", *nominal])
     world, _, _, _ = build_sequence_world(cfg, 0, 0)
     refl = np.array(cfg.calib_scene.reflectors, dtype=float)
@@ -363,6 +363,6 @@ def test_twin_radar_looks_like_a_navtech_scan(tmp_path):
 
     out = generate(tmp_path / "s", preset="study", seed=0,
                    overrides=["sequences.radar_scans=[3]", "sequences.train=1", "world.margin_m=40", "progress=false"])
-    seq = SequenceFolder(out[0])
+    seq = TwinFolder(out[0])
     stats = mean_statistics(seq.read_radar(int(t)).power for t in seq.radar_stamps_us)
     assert outside_band(stats) == [], stats

@@ -77,9 +77,9 @@ def calibrate_to_file(raw_dir: Path, out: Path, cfg: Any, progress: Callable[[st
     from ross.calib.output import projection_picture, write_calib_yaml
     from ross.calib.pipeline import calibrate
     from ross.calib.refine import load_energy_model
-    from ross.sensors.sequence_folder import SequenceFolder
+    from ross.sensors.twin_folder import TwinFolder
 
-    seq = SequenceFolder(find_sequence(raw_dir))
+    seq = TwinFolder(find_sequence(raw_dir))
     model = load_energy_model(cfg.energy_model)
     res = calibrate(seq, cfg, progress=progress, energy_model=model)
     method = "reflectors: CFAR + octahedron fit + Kabsch/LM" + (" + energy MLP (z, roll, pitch)" if model else "")

@@ -28,7 +28,7 @@ import numpy as np
 from ross.errors import RossDataError
 from ross.fileio import read_yaml
 from ross.geometry import from_xyz_rpy, invert, require_rigid
-from ross.sensors.sequence_folder import Calib
+from ross.sensors.calib_yaml import Calib
 
 #: REP-103 from a z-down (x forward, y right, z down) frame: 180° about x
 FLIP_X = np.diag([1.0, -1.0, -1.0, 1.0])

@@ -1,7 +1,7 @@
 """What `ross calib` writes: the calib.yaml (twin keys + a ``calibration`` report) and the picture.
 
 The calib.yaml keeps the input's keys (``T_radar_lidar``, ``T_imu_lidar``, ``radar``, ``lidar``;
-:class:`ross.sensors.sequence_folder.Calib`) with the estimated ``T_radar_lidar``, so label
+:class:`ross.sensors.calib_yaml.Calib`) with the estimated ``T_radar_lidar``, so label
 generation reads it as it reads any sequence's calibration; the ``calibration`` block records
 the nominal it started from, the result as x/y/z/roll/pitch/yaw and the residual per target.
 
@@ -20,7 +20,8 @@ from ross.calib.pipeline import CalibResult
 from ross.fileio import write_png, write_yaml
 from ross.geometry import to_xyz_rpy, transform_points
 from ross.sensors.navtech import PolarToCartesian, xy_to_pixel
-from ross.sensors.sequence_folder import Calib, SequenceFolder
+from ross.sensors.calib_yaml import Calib
+from ross.sensors.twin_folder import TwinFolder
 
 
 def xyz_rpy_dict(T: np.ndarray) -> dict[str, float]:
@@ -28,7 +29,7 @@ def xyz_rpy_dict(T: np.ndarray) -> dict[str, float]:
     return {k: round(float(x), 6) for k, x in zip(("x", "y", "z", "roll", "pitch", "yaw"), v)}
 
 
-def write_calib_yaml(path: Path, seq: SequenceFolder, res: CalibResult, method: str) -> None:
+def write_calib_yaml(path: Path, seq: TwinFolder, res: CalibResult, method: str) -> None:
     """Write ``path`` atomically: the sequence's calib with ``T_radar_lidar`` = the estimate."""
     c = seq.calib
     doc = Calib(res.T_final, c.T_imu_lidar, radar=dict(c.radar), lidar=dict(c.lidar)).to_dict()
@@ -50,7 +51,7 @@ def write_calib_yaml(path: Path, seq: SequenceFolder, res: CalibResult, method: 
     write_yaml(path, doc)
 
 
-def projection_picture(path: Path, seq: SequenceFolder, res: CalibResult, *, size_px: int = 600) -> None:
+def projection_picture(path: Path, seq: TwinFolder, res: CalibResult, *, size_px: int = 600) -> None:
     """PNG of the first used stop: averaged radar image, LIDAR centres by nominal (red) / estimate (green).
 
     The grid is wide enough for the stop's targets (DESIGN grid: forward up, left left)."""

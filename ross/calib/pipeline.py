@@ -19,7 +19,7 @@ from ross.calib.solve import Pairs, closed_form, residuals_m, solve_planar
 from ross.calib.stops import (StopTargets, drift, find_stops, lidar_stop_targets, radar_stop_targets,
                               sweep_centroids, trim)
 from ross.errors import RossDataError
-from ross.sensors.sequence_folder import SequenceFolder
+from ross.sensors.twin_folder import TwinFolder
 
 
 @dataclass
@@ -39,7 +39,7 @@ class CalibResult:
     range_bias_m: float = 0.0
 
 
-def _stop_windows(seq: SequenceFolder, cfg: Any, det: LidarDetector, notes: list[str],
+def _stop_windows(seq: TwinFolder, cfg: Any, det: LidarDetector, notes: list[str],
                   tick: Callable[[], None]) -> list[tuple[int, int, list[np.ndarray]]]:
     """Stops ``(t0, t1, per-sweep centroids)``, found from the LIDAR or taken from ``cfg.stops``."""
     stamps = seq.lidar_stamps_us
@@ -64,7 +64,7 @@ def _stop_windows(seq: SequenceFolder, cfg: Any, det: LidarDetector, notes: list
     return out
 
 
-def collect_stops(seq: SequenceFolder, cfg: Any, progress: Callable[[str, int, int], None] | None = None
+def collect_stops(seq: TwinFolder, cfg: Any, progress: Callable[[str, int, int], None] | None = None
                   ) -> tuple[list[StopTargets], list[str]]:
     """Per-stop radar and LIDAR targets of ``seq``, and the messages of skipped stops."""
     ldet, rdet = LidarDetector.from_cfg(cfg.lidar), RadarDetector.from_cfg(cfg.radar)
@@ -107,12 +107,12 @@ def collect_stops(seq: SequenceFolder, cfg: Any, progress: Callable[[str, int, i
     return stops, notes
 
 
-def seq_period(seq: SequenceFolder) -> int:
+def seq_period(seq: TwinFolder) -> int:
     """Radar revolution period (us) from the calibration's ``radar.rate_hz`` (4 Hz if absent)."""
     return int(round(1e6 / float(seq.calib.radar.get("rate_hz", 4.0))))
 
 
-def lidar_period(seq: SequenceFolder) -> int:
+def lidar_period(seq: TwinFolder) -> int:
     return int(round(1e6 / float(seq.calib.lidar.get("rate_hz", 10.0))))
 
 
@@ -145,7 +145,7 @@ def match_all(stops: list[StopTargets], T_nominal: np.ndarray, cfg: Any, notes: 
                  stop=np.concatenate([np.full(len(ri), st.index) for st, ri, li in rows]))
 
 
-def calibrate(seq: SequenceFolder, cfg: Any, progress: Callable[[str, int, int], None] | None = None,
+def calibrate(seq: TwinFolder, cfg: Any, progress: Callable[[str, int, int], None] | None = None,
               energy_model: Any = None) -> CalibResult:
     """Estimate ``T_radar_lidar`` of ``seq`` from its reflector stops (``cfg``: conf/calib.yaml)."""
     T0 = seq.calib.T_radar_lidar

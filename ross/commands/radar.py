@@ -36,7 +36,7 @@ from ross.sensors.navtech import (
     PolarToCartesian,
     read_polar_png,
 )
-from ross.sensors.sequence_folder import read_calib
+from ross.sensors.calib_yaml import read_calib
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -28,7 +28,7 @@ from ross.sensors.imu import ImuData
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan
 from ross.sensors.pointcloud2 import pointcloud2_to_lidar_scan
-from ross.sensors.sequence_folder import Calib, read_calib
+from ross.sensors.calib_yaml import Calib, read_calib
 
 __all__ = ["BagReader"]
 

@@ -1,4 +1,4 @@
-"""A sequence folder -> a ROS 2 bag folder: its radar, LIDAR and IMU as messages in time order.
+"""A twin folder -> a ROS 2 bag folder: its radar, LIDAR and IMU as messages in time order.
 
 Messages: radar azimuths (:mod:`ross.sensors.azimuth_messages`), LIDAR sweeps
 (:mod:`ross.sensors.pointcloud2`), IMU samples (``sensor_msgs/msg/Imu``), on the topics of
@@ -33,7 +33,7 @@ from ross.sensors.bag_types import (
     typestore,
 )
 from ross.sensors.pointcloud2 import lidar_scan_to_pointcloud2
-from ross.sensors.sequence_folder import SequenceFolder
+from ross.sensors.twin_folder import TwinFolder
 
 __all__ = ["iter_sequence_messages", "write_sequence_bag"]
 
@@ -54,14 +54,14 @@ def _imu_message(store: Typestore, t_us: int, gyro: np.ndarray, accel: np.ndarra
     )
 
 
-def iter_sequence_messages(seq: SequenceFolder | str | Path, *, topics: BagTopics = BagTopics(),
+def iter_sequence_messages(seq: TwinFolder | str | Path, *, topics: BagTopics = BagTopics(),
                            store: Typestore | None = None) -> Iterator[tuple[str, str, int, Any]]:
-    """All messages of a sequence folder in time order: ``(topic, msgtype, t_ns, message)``.
+    """All messages of a twin folder in time order: ``(topic, msgtype, t_ns, message)``.
 
     ``store`` is a ROS 2 (default) or ROS 1 typestore from :func:`ross.sensors.bag_types.typestore`;
     the messages are its classes (serialise with ``serialize_cdr`` / ``serialize_ros1``).
     """
-    seq = seq if isinstance(seq, SequenceFolder) else SequenceFolder(seq)
+    seq = seq if isinstance(seq, TwinFolder) else TwinFolder(seq)
     store = store or typestore(2)
     columns = int(seq.calib.lidar.get("columns", 0)) or None
     streams: list[Iterator[tuple[int, str, str, Any]]] = []
@@ -85,15 +85,15 @@ def iter_sequence_messages(seq: SequenceFolder | str | Path, *, topics: BagTopic
         yield topic, msgtype, t_ns, msg
 
 
-def write_sequence_bag(seq: SequenceFolder | str | Path, bag_path: str | Path, *, topics: BagTopics = BagTopics(),
+def write_sequence_bag(seq: TwinFolder | str | Path, bag_path: str | Path, *, topics: BagTopics = BagTopics(),
                        version: int = 9, overwrite: bool = False) -> Path:
-    """Write a complete sequence folder as a ROS 2 bag folder at ``bag_path``; returns it.
+    """Write a complete twin folder as a ROS 2 bag folder at ``bag_path``; returns it.
 
     Atomic: the bag is written under a temporary folder beside ``bag_path`` and renamed when
     complete, with the sequence's ``calib.yaml`` inside it (``<bag>/calib.yaml``). An existing
     ``bag_path`` is refused unless ``overwrite``.
     """
-    seq = seq if isinstance(seq, SequenceFolder) else SequenceFolder(seq)
+    seq = seq if isinstance(seq, TwinFolder) else TwinFolder(seq)
     bag_path = Path(bag_path)
     if bag_path.exists() and not overwrite:
         raise RossDataError(f"{bag_path}: bag already exists; refusing to overwrite")

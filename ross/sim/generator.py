@@ -17,7 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 from ross.errors import RossConfigError
 from ross.fileio import read_yaml, write_yaml
 from ross.parallel import Report, run_jobs
-from ross.sensors.sequence_folder import META
+from ross.sensors.twin_folder import META
 from ross.sim.config import fingerprint, load_config, sequence_names
 from ross.sim.preview import write_previews
 from ross.sim.sequence import VERSION, write_sequence

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from ross.sensors.navtech import PolarToCartesian
-from ross.sensors.sequence_folder import SequenceFolder
+from ross.sensors.twin_folder import TwinFolder
 from ross.sim.config import sequence_names
 from ross.sim.sequence import build_sequence_world
 from ross.taxonomy import colour_table
@@ -36,14 +36,14 @@ def write_previews(cfg: Any, seq_dir: Path, out_dir: Path) -> list[Path]:
 
     matplotlib.use("Agg")
     out_dir.mkdir(parents=True, exist_ok=True)
-    seq = SequenceFolder(seq_dir)
+    seq = TwinFolder(seq_dir)
     index = sequence_names(cfg).index(seq_dir.name)
     world, _, _, _ = build_sequence_world(cfg, int(cfg.seed), index)
     return [_world_png(seq, world, out_dir / "world.png"), _radar_png(seq, out_dir / "radar.png"),
             _lidar_png(seq, out_dir / "lidar.png")]
 
 
-def _world_png(seq: SequenceFolder, world: Any, path: Path) -> Path:
+def _world_png(seq: TwinFolder, world: Any, path: Path) -> Path:
     """The world's semantic map with the base trajectory (white) over it."""
     import matplotlib.pyplot as plt
 
@@ -63,7 +63,7 @@ def _world_png(seq: SequenceFolder, world: Any, path: Path) -> Path:
     return path
 
 
-def _radar_png(seq: SequenceFolder, path: Path) -> Path:
+def _radar_png(seq: TwinFolder, path: Path) -> Path:
     """The middle radar scan (Cartesian) beside its truth labels."""
     import matplotlib.pyplot as plt
 
@@ -89,7 +89,7 @@ def _radar_png(seq: SequenceFolder, path: Path) -> Path:
     return path
 
 
-def _lidar_png(seq: SequenceFolder, path: Path) -> Path:
+def _lidar_png(seq: TwinFolder, path: Path) -> Path:
     """The middle LIDAR sweep by class: top view and organised range image."""
     import matplotlib.pyplot as plt
 

@@ -14,7 +14,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ross.geometry import from_xyz_rpy, interpolate_poses, invert
-from ross.sensors.sequence_folder import Calib, SequenceFolderWriter
+from ross.sensors.calib_yaml import Calib
+from ross.sensors.twin_folder import TwinFolderWriter
 from ross.sim.imu import simulate_imu
 from ross.sim.lidar import LidarModel, simulate_sweep
 from ross.sim.radar import RadarModel, simulate_scan
@@ -135,7 +136,7 @@ def write_sequence(cfg: Any, seed: int, index: int, path: Path, meta: dict[str, 
     lidar_starts = t_first - lidar.period_us // 2 + np.arange(n_sweeps, dtype=np.int64) * lidar.period_us
     lidar_starts = lidar_starts[lidar_starts + lidar.period_us < t_us[-1]]
     total = n_scans + len(lidar_starts)
-    writer = SequenceFolderWriter(path)
+    writer = TwinFolderWriter(path)
     mcfg = cfg.mounting
     radar_params = {"resolution_m": radar.resolution_m, "range_offset_m": radar.range_offset_m,
                     "encoder_size": radar.encoder_size, "azimuths": radar.azimuths, "bins": radar.bins,

@@ -17,7 +17,8 @@ import numpy as np
 from ross.geometry import from_xyz_rpy, invert, se2
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan, azimuth_to_encoder, grid_coordinates
-from ross.sensors.sequence_folder import Calib, SequenceFolderWriter
+from ross.sensors.calib_yaml import Calib
+from ross.sensors.twin_folder import TwinFolderWriter
 
 GRASS, TREE, BUSH = 3, 4, 19
 
@@ -56,7 +57,7 @@ def write_synthetic_sequence(path: str | Path, *, radar_scans: int = 6, speed_mp
     """
     rng = np.random.default_rng(seed)
     path = Path(path)
-    w = SequenceFolderWriter(path)
+    w = TwinFolderWriter(path)
     T_rl = invert(T_BASE_RADAR) @ T_BASE_LIDAR if T_radar_lidar is None else T_radar_lidar
     calib = Calib(T_radar_lidar=T_rl, T_imu_lidar=np.eye(4),
                   radar={"resolution_m": RADAR_RES_M, "range_offset_m": 0.0, "encoder_size": ENCODER_SIZE,

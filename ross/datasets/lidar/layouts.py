@@ -24,7 +24,8 @@ from pathlib import Path
 from ross.datasets.lidar.beams import BeamSpec
 from ross.errors import RossConfigError, RossDataError
 from ross.fileio import read_yaml
-from ross.sensors.sequence_folder import META, read_calib
+from ross.sensors.calib_yaml import read_calib
+from ross.sensors.twin_folder import META
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,7 @@ class FolderLayout:
 
 @dataclass(frozen=True)
 class TwinLayout(FolderLayout):
-    """The digital twin's sequence folders (``ross.sensors.sequence_folder``)."""
+    """The digital twin's sequence folders (``ross.sensors.twin_folder``)."""
 
     sequences_dir: str = ""
     points_dir: str = "lidar"

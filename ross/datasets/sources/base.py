@@ -20,7 +20,7 @@ import numpy as np
 from ross.errors import RossDataError
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan
-from ross.sensors.sequence_folder import Calib
+from ross.sensors.calib_yaml import Calib
 from ross.fileio import read_yaml
 
 

@@ -27,10 +27,11 @@ from ross.errors import RossConfigError, RossDataError
 from ross.sensors import lidar as lidar_io
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import DEFAULT_ENCODER_SIZE, PolarScan, read_polar_png
-from ross.sensors.sequence_folder import list_stamps, read_calib
+from ross.fileio import list_stamps
+from ross.sensors.calib_yaml import read_calib
 
 
-class FolderSequence(Recording):
+class FolderRecording(Recording):
     """One folder of radar PNGs, lidar scans and label files."""
 
     def __init__(self, path: Path, time_from_azimuth: str | None = None, lidar_period_us: int = 100_000,
@@ -96,7 +97,7 @@ class FolderSource(Source):
             raise RossDataError(f"{self.raw_dir}: no sequence folders with radar/ and lidar/ sub-folders")
         return names
 
-    def open(self, name: str) -> FolderSequence:
+    def open(self, name: str) -> FolderRecording:
         o = self.options
-        return FolderSequence(self.raw_dir / name, time_from_azimuth=o.get("time_from_azimuth"),
+        return FolderRecording(self.raw_dir / name, time_from_azimuth=o.get("time_from_azimuth"),
                               lidar_period_us=int(o.get("lidar_period_us", 100_000)), calib=o.get("calib"))

@@ -16,7 +16,7 @@ from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan
 
 
-class BagSequence(Recording):
+class BagRecording(Recording):
     """One bag; the calibration is the bag's ``calib.yaml`` (or ``calib`` given)."""
 
     def __init__(self, path: Path, topics: dict[str, str | None] | None = None, calib: str | None = None,
@@ -66,10 +66,10 @@ class RosbagSource(Source):
             raise RossDataError(f"{self.raw_dir}: no ROS bags (ROS 2 folders with metadata.yaml or ROS 1 .bag files)")
         return names
 
-    def open(self, name: str) -> BagSequence:
+    def open(self, name: str) -> BagRecording:
         paths = self._paths()
         if name not in paths:
             raise RossDataError(f"{self.raw_dir}: no bag named {name!r}; have {', '.join(paths) or 'none'}")
         o = self.options
-        return BagSequence(paths[name], topics=o.get("topics"), calib=o.get("calib"),
+        return BagRecording(paths[name], topics=o.get("topics"), calib=o.get("calib"),
                            resolution_m=o.get("resolution_m"))

@@ -1,4 +1,4 @@
-"""The digital twin's sequence folders (issue 3 layout) as a source, with its truth."""
+"""Twin folders (the digital twin's output, :mod:`ross.sensors.twin_folder`) as a source, with their truth."""
 
 from __future__ import annotations
 
@@ -11,14 +11,14 @@ from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossDataError
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan
-from ross.sensors.sequence_folder import META, SequenceFolder
+from ross.sensors.twin_folder import META, TwinFolder
 
 
 class TwinRecording(Recording):
-    """A complete sequence folder (``meta.yaml`` present) read with :class:`SequenceFolder`."""
+    """A complete twin folder (``meta.yaml`` present) read with :class:`TwinFolder`."""
 
     def __init__(self, path: str | Path) -> None:
-        self.folder = SequenceFolder(path)
+        self.folder = TwinFolder(path)
         self.name = self.folder.name
         self.calib = self.folder.calib
         self.truth_calib = self.folder.truth_calib
@@ -59,7 +59,7 @@ class TwinRecording(Recording):
 
 
 class TwinSource(Source):
-    """``<raw_dir>/<sequence>/`` folders written by ``ross sim`` (or any SequenceFolderWriter)."""
+    """``<raw_dir>/<sequence>/`` folders written by ``ross sim`` (or any TwinFolderWriter)."""
 
     kind = "twin"
 

@@ -1,4 +1,7 @@
-"""A recorded sequence as a folder of real-format files (the digital twin's output layout).
+"""The twin folder: one sequence as a folder of real-format files, the digital twin's output layout.
+
+:class:`TwinFolderWriter` writes it (the twin, the synthetic test recordings), :class:`TwinFolder`
+reads it (the ``twin`` source, ``ross calib``, the bag export).
 
 ```
 <sequence>/
@@ -7,7 +10,7 @@
   lidar/<t_us>.time.npy          int32 per-point time offsets (us) from <t_us>
   lidar_labels/<t_us>.label      uint32 RELLIS-3D ids
   imu.csv                        t_us,wx,wy,wz,ax,ay,az
-  calib.yaml                     nominal extrinsics and sensor parameters (see Calib)
+  calib.yaml                     nominal extrinsics and sensor parameters (ross.sensors.calib_yaml)
   truth/poses_<sensor>.txt       t_us + row-major 3x4 T_world_sensor
   truth/calib.yaml               true extrinsics, same keys as calib.yaml
   truth/radar_labels/<t_us>.png  uint8 RELLIS id image on the DESIGN grid (grid in meta.yaml)
@@ -17,7 +20,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -25,9 +27,9 @@ import cv2
 import numpy as np
 
 from ross.errors import RossDataError
-from ross.fileio import read_yaml, write_png, write_yaml
-from ross.geometry import require_rigid
+from ross.fileio import list_stamps, read_yaml, write_png, write_yaml
 from ross.sensors import lidar as lidar_io
+from ross.sensors.calib_yaml import Calib, read_calib
 from ross.sensors.imu import ImuData, read_imu_csv, write_imu_csv
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import (
@@ -41,65 +43,8 @@ from ross.sensors.poses import read_stamped_poses, write_stamped_poses
 META = "meta.yaml"
 
 
-@dataclass
-class Calib:
-    """Extrinsics and sensor parameters of a sequence (``calib.yaml``).
-
-    ``T_radar_lidar`` maps lidar points into the radar frame; ``T_imu_lidar`` likewise (optional:
-    only needed where the IMU is used; ``None`` when the file has none).
-    ``radar`` holds resolution_m, range_offset_m, encoder_size, azimuths, bins; ``lidar`` the model.
-    """
-
-    T_radar_lidar: np.ndarray
-    T_imu_lidar: np.ndarray | None = None
-    radar: dict[str, Any] = field(default_factory=dict)
-    lidar: dict[str, Any] = field(default_factory=dict)
-
-    def radar_params(self) -> tuple[float | None, float, int | None]:
-        """``(resolution_m, range_offset_m, encoder_size)`` of the radar; None where not given."""
-        res, enc = self.radar.get("resolution_m"), self.radar.get("encoder_size")
-        return (None if res is None else float(res), float(self.radar.get("range_offset_m", 0.0)),
-                None if enc is None else int(enc))
-
-    def to_dict(self) -> dict[str, Any]:
-        d: dict[str, Any] = {"T_radar_lidar": np.asarray(self.T_radar_lidar, dtype=float).tolist()}
-        if self.T_imu_lidar is not None:
-            d["T_imu_lidar"] = np.asarray(self.T_imu_lidar, dtype=float).tolist()
-        d.update(radar=dict(self.radar), lidar=dict(self.lidar))
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any], where: str) -> "Calib":
-        try:
-            return cls(
-                T_radar_lidar=require_rigid(np.array(d["T_radar_lidar"], dtype=float), f"{where}: T_radar_lidar"),
-                T_imu_lidar=None if d.get("T_imu_lidar") is None else
-                require_rigid(np.array(d["T_imu_lidar"], dtype=float), f"{where}: T_imu_lidar"),
-                radar=dict(d.get("radar", {})),
-                lidar=dict(d.get("lidar", {})),
-            )
-        except (KeyError, TypeError, ValueError) as e:
-            raise RossDataError(f"{where}: malformed calibration ({e!r})") from None
-
-
-def read_calib(path: str | Path) -> Calib:
-    """Read a ``calib.yaml``."""
-    path = Path(path)
-    if not path.is_file():
-        raise RossDataError(f"{path}: calibration file not found")
-    return Calib.from_dict(read_yaml(path) or {}, str(path))
-
-
-def list_stamps(folder: Path, suffix: str) -> np.ndarray:
-    """Sorted int64 stamps of the files ``<stamp><suffix>`` in ``folder`` (none if it is missing)."""
-    if not folder.is_dir():
-        return np.zeros(0, dtype=np.int64)
-    names = [p.name[: -len(suffix)] for p in folder.iterdir() if p.name.endswith(suffix)]
-    return np.array(sorted(int(n) for n in names if n.isdigit()), dtype=np.int64)
-
-
-class SequenceFolder:
-    """Read access to one complete sequence folder (one with ``meta.yaml``)."""
+class TwinFolder:
+    """Read access to one complete twin folder (one with ``meta.yaml``)."""
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -160,8 +105,8 @@ class SequenceFolder:
         return img
 
 
-class SequenceFolderWriter:
-    """Write a sequence folder; :meth:`finish` writes ``meta.yaml`` last (marks completion).
+class TwinFolderWriter:
+    """Write a twin folder; :meth:`finish` writes ``meta.yaml`` last (marks completion).
 
     Opening a folder that exists without ``meta.yaml`` clears the leftovers of a killed run.
     """
