@@ -15,12 +15,12 @@ from ross.errors import RossError
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "classes": ("ross.commands.classes", "print a class configuration's RELLIS-3D remap"),
     "report": ("ross.analysis.report", "the paper's results table from results.json files"),
-    "sim": ("ross.sim.command", "generate digital-twin sequences (Hydra overrides)"),
+    "sim": ("ross.commands.sim", "generate digital-twin sequences (Hydra overrides)"),
     "radar": ("ross.commands.radar", "radar tools: `ross radar cart` polar -> Cartesian PNGs"),
-    "labels": ("ross.datasets.labelgen.command", "generate radar labels and HDF5 files (Hydra overrides)"),
+    "labels": ("ross.commands.labels", "generate radar labels and HDF5 files (Hydra overrides)"),
     "baseline": ("ross.commands.baseline", "majority / threshold / CFAR baselines -> results.json"),
     "lidar-label": ("ross.commands.lidar_label", "label LIDAR sweeps with a trained checkpoint -> .label files"),
-    "calib": ("ross.calib.command", "LIDAR-RADAR extrinsic calibration from reflector stops (Hydra overrides)"),
+    "calib": ("ross.commands.calib", "LIDAR-RADAR extrinsic calibration from reflector stops (Hydra overrides)"),
     "analyze": ("ross.commands.analyze", "`ross analyze intensity` (Fig. 5), `ross analyze radar-stats`"),
 }
 

@@ -1,4 +1,5 @@
-"""What `ross calib` writes: the calib.yaml (twin keys + a ``calibration`` report) and the picture.
+"""What `ross calib` writes: the calib.yaml (twin keys + a ``calibration`` report) and the picture;
+:func:`calibrate_to_file` calibrates a twin folder and writes both (the command, the twin session).
 
 The calib.yaml keeps the input's keys (``T_radar_lidar``, ``T_imu_lidar``, ``radar``, ``lidar``;
 :class:`ross.sensors.calib_yaml.Calib`) with the estimated ``T_radar_lidar``, so label
@@ -12,15 +13,17 @@ target centres projected by the nominal extrinsic (red) and by the estimate (gre
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, Callable
 
 import cv2
 import numpy as np
 
-from ross.calib.pipeline import CalibResult
+from ross.calib.pipeline import CalibResult, calibrate
+from ross.errors import RossDataError
 from ross.fileio import write_png, write_yaml
 from ross.geometry import to_xyz_rpy, transform_points
-from ross.sensors.navtech import PolarToCartesian, xy_to_pixel
 from ross.sensors.calib_yaml import Calib
+from ross.sensors.navtech import PolarToCartesian, xy_to_pixel
 from ross.sensors.twin_folder import TwinFolder
 
 
@@ -75,3 +78,35 @@ def projection_picture(path: Path, seq: TwinFolder, res: CalibResult, *, size_px
     cv2.putText(out, "lidar targets: red = nominal, green = calibrated", (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
                 (255, 255, 255), 1, cv2.LINE_AA)
     write_png(path, out)
+
+
+def find_sequence(raw_dir: Path) -> Path:
+    """The sequence folder ``raw_dir`` or the single one inside it."""
+    if (raw_dir / "meta.yaml").is_file() or (raw_dir / "calib.yaml").is_file():
+        return raw_dir
+    if not raw_dir.is_dir():
+        raise RossDataError(f"raw_dir={raw_dir}: folder not found")
+    inner = sorted(p for p in raw_dir.iterdir() if (p / "meta.yaml").is_file())
+    if len(inner) != 1:
+        raise RossDataError(f"raw_dir={raw_dir}: expected a sequence folder or a folder with exactly one, "
+                            f"found {len(inner)} ({', '.join(p.name for p in inner[:5]) or 'none'})")
+    return inner[0]
+
+
+def calibrate_to_file(raw_dir: Path, out: Path, cfg: Any, progress: Callable[[str, int, int], None] | None = None
+                      ) -> tuple[Any, Any, list[str]]:
+    """Calibrate the sequence in ``raw_dir`` (``cfg``: conf/calib.yaml), write ``out`` (and the
+    projection picture unless ``cfg.figure`` is false); ``(sequence, CalibResult, paths written)``."""
+    from ross.calib.refine import load_energy_model
+
+    seq = TwinFolder(find_sequence(raw_dir))
+    model = load_energy_model(cfg.energy_model)
+    res = calibrate(seq, cfg, progress=progress, energy_model=model)
+    method = "reflectors: CFAR + octahedron fit + Kabsch/LM" + (" + energy MLP (z, roll, pitch)" if model else "")
+    write_calib_yaml(out, seq, res, method)
+    wrote = [str(out)]
+    if cfg.figure is not False and str(cfg.figure).lower() != "false":
+        fig = out.with_name(out.stem + "_projection.png") if cfg.figure is None else Path(str(cfg.figure))
+        projection_picture(fig, seq, res)
+        wrote.append(str(fig))
+    return seq, res, wrote

@@ -33,7 +33,7 @@ def twin_calibration(raw_dir: str | Path, sim: Mapping[str, Any]) -> Path:
 
     ``sim`` is the data config's ``sim`` node (``seed``, ``overrides``). The session is generated
     when missing; the estimate is (re)computed when missing or older than the session."""
-    from ross.calib.command import calibrate_to_file
+    from ross.calib.output import calibrate_to_file
     from ross.config import compose
     from ross.sim import generate
 

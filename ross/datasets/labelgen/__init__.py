@@ -2,7 +2,7 @@
 a label voted per voxel, the voxel map projected onto every radar scan → HDF5 training files.
 
 Entry points: :func:`ensure_dataset` (the data module's ``prepare_data`` hook) and
-``ross labels`` (:mod:`ross.datasets.labelgen.command`).
+``ross labels`` (:mod:`ross.commands.labels`).
 """
 
 from __future__ import annotations

@@ -10,24 +10,8 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any, Callable
 
 import numpy as np
-
-from ross.errors import RossDataError
-
-
-def find_sequence(raw_dir: Path) -> Path:
-    """The sequence folder ``raw_dir`` or the single one inside it."""
-    if (raw_dir / "meta.yaml").is_file() or (raw_dir / "calib.yaml").is_file():
-        return raw_dir
-    if not raw_dir.is_dir():
-        raise RossDataError(f"raw_dir={raw_dir}: folder not found")
-    inner = sorted(p for p in raw_dir.iterdir() if (p / "meta.yaml").is_file())
-    if len(inner) != 1:
-        raise RossDataError(f"raw_dir={raw_dir}: expected a sequence folder or a folder with exactly one, "
-                            f"found {len(inner)} ({', '.join(p.name for p in inner[:5]) or 'none'})")
-    return inner[0]
 
 
 def summary(res, seq_name: str, out: Path, truth=None) -> str:
@@ -60,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0
+    from ross.calib.output import calibrate_to_file
     from ross.config import compose_command
 
     cfg = compose_command("calib", argv, "ross calib raw_dir=DIR out=FILE [key=value ...]")
@@ -68,28 +53,6 @@ def main(argv: list[str] | None = None) -> int:
         seq, res, wrote = calibrate_to_file(raw_dir, out, cfg, progress=bar.update)
     print(summary(res, seq.name, " and ".join(wrote), seq.truth_calib.T_radar_lidar if seq.truth_calib else None))
     return 0
-
-
-def calibrate_to_file(raw_dir: Path, out: Path, cfg: Any, progress: Callable[[str, int, int], None] | None = None
-                      ) -> tuple[Any, Any, list[str]]:
-    """Calibrate the sequence in ``raw_dir`` (``cfg``: conf/calib.yaml), write ``out`` (and the
-    projection picture unless ``cfg.figure`` is false); ``(sequence, CalibResult, paths written)``."""
-    from ross.calib.output import projection_picture, write_calib_yaml
-    from ross.calib.pipeline import calibrate
-    from ross.calib.refine import load_energy_model
-    from ross.sensors.twin_folder import TwinFolder
-
-    seq = TwinFolder(find_sequence(raw_dir))
-    model = load_energy_model(cfg.energy_model)
-    res = calibrate(seq, cfg, progress=progress, energy_model=model)
-    method = "reflectors: CFAR + octahedron fit + Kabsch/LM" + (" + energy MLP (z, roll, pitch)" if model else "")
-    write_calib_yaml(out, seq, res, method)
-    wrote = [str(out)]
-    if cfg.figure is not False and str(cfg.figure).lower() != "false":
-        fig = out.with_name(out.stem + "_projection.png") if cfg.figure is None else Path(str(cfg.figure))
-        projection_picture(fig, seq, res)
-        wrote.append(str(fig))
-    return seq, res, wrote
 
 
 class _Bar:
