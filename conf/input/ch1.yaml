@@ -3,12 +3,12 @@ name: ch1
 frames: 1
 in_channels: ${.frames}
 # linear (p/65535) | log (dB scaled to [0,1]) | standardize (base linear|log; mean/std from
-# the training split when null, over at most stats_frames evenly spaced scans).
+# the training split when null, over at most stats_scans evenly spaced scans).
 normalization:
   kind: standardize
   base: linear
   mean: null
   std: null
-  stats_frames: 256
+  stats_scans: 256
 # What fills channels before a sequence's first scan: replicate | zeros | skip.
 first_frames: replicate

@@ -88,8 +88,8 @@ class RadarSegDataModule(L.LightningDataModule):
         self.first_frames = str(input.get("first_frames", "replicate"))
         norm_cfg = input.get("normalization")
         self.normalization = Normalization.from_config(norm_cfg)
-        if isinstance(norm_cfg, Mapping) and norm_cfg.get("stats_frames") is not None:
-            stats_scans = norm_cfg["stats_frames"]
+        if isinstance(norm_cfg, Mapping) and norm_cfg.get("stats_scans") is not None:
+            stats_scans = norm_cfg["stats_scans"]
         self.stats_scans = int(stats_scans)
         if "names" not in classes or "groups" not in classes:
             raise RossConfigError("the classes config needs `names` and `groups`")

@@ -84,7 +84,7 @@ class Normalization:
             return cls()
         if isinstance(cfg, str):
             return cls(kind=cfg)
-        known = {"kind", "base", "mean", "std", "stats_frames"}
+        known = {"kind", "base", "mean", "std", "stats_scans"}
         unknown = set(cfg) - known
         if unknown:
             raise RossConfigError(f"input.normalization has unknown keys {sorted(unknown)}; known: {sorted(known)}")
