@@ -1,8 +1,9 @@
 # Primary config of `ross labels` (label generation, the paper's Fig. 1); its groups are the
 # folders beside it (source/, odometry/, lidar_labels/, projection/). `ross labels` composes it with
 # conf/labels/ as Hydra's config root, so its groups are top-level there:
-#   ross labels source=<twin|rosbag|folder> raw_dir=DIR out_dir=DIR \
-#       odometry=<truth|kiss_icp|poses_file> lidar_labels=<file|model|height> projection=<rule> [key=value ...]
+#   ross labels source=<kind> raw_dir=DIR out_dir=DIR odometry=<...> lidar_labels=<...> projection=<rule> [key=value ...]
+# `ross labels --help` lists the options: source kinds from the registry (ross.datasets.sources, one
+# file each in source/), the other groups' files in their folders.
 # A training data config includes it as its `generate` node (conf/data/twin.yaml:
 # `- /labels@generate: labels`); there the groups are labels/<group>@data.generate.<group>.
 defaults:

@@ -1,10 +1,9 @@
 """``ross labels [key=value ...]``: generate radar labels and the HDF5 training files.
 
-    ross labels source=<twin|rosbag|folder> raw_dir=DIR out_dir=DIR \\
-        odometry=<truth|kiss_icp|poses_file> lidar_labels=<file|model> projection=<rule> [overrides]
-
-Hydra overrides of ``conf/labels/labels.yaml``. With ``source=twin`` and ``sim.preset=...`` a missing
-raw folder is generated first (as the data module does).
+Hydra overrides of ``conf/labels/labels.yaml``; ``ross labels --help`` prints the command line
+with the registered sources (:func:`ross.datasets.sources.available_sources`) and the option
+files of the other groups. With ``source=twin`` and ``sim.preset=...`` a missing raw folder is
+generated first (as the data module does).
 """
 
 from __future__ import annotations
@@ -16,11 +15,24 @@ from pathlib import Path
 from ross.datasets.labelgen.config import compose_labels
 
 
+def usage() -> str:
+    """The command line: ``source=`` from the source registry, the other groups from their files."""
+    from ross.config import CONF_DIR
+    from ross.datasets.sources import available_sources
+
+    def options(group: str) -> str:  # a group's option files; `base.yaml` is what they share, not an option
+        return "|".join(sorted(p.stem for p in (CONF_DIR / "labels" / group).glob("*.yaml") if p.stem != "base"))
+
+    return (f"ross labels source=<{'|'.join(available_sources())}> raw_dir=DIR out_dir=DIR \\\n"
+            f"    odometry=<{options('odometry')}> lidar_labels=<{options('lidar_labels')}> \\\n"
+            f"    projection=<{options('projection')}> [key=value ...]")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code (errors surface as RossError to ross.cli)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ("-h", "--help"):
-        print(__doc__)
+        print(f"usage: {usage()}\n\n{__doc__}")
         return 0
     cfg = compose_labels(argv)
     from ross.datasets.labelgen.dataset import ensure_dataset_resolved

@@ -1,10 +1,12 @@
 """The source (dataset plugin) protocol: a raw recording as in-memory scans (DESIGN §3).
 
 A :class:`Source` lists the sequences of a raw folder and opens each as a :class:`Recording`,
-which yields :class:`~ross.sensors.navtech.PolarScan` radar revolutions and
+which yields :class:`~ross.sensors.navtech.PolarScan` radar scans and
 :class:`~ross.sensors.lidar.LidarScan` sweeps in time order, with the nominal calibration
 (``calib.T_radar_lidar``) and, when the source has it, truth (poses, per-scan radar labels).
-A new source is one small class implementing :meth:`Source.sequences` and :meth:`Source.open`.
+A new source is one small module of this package: a :class:`Source` subclass implementing
+:meth:`Source.sequences` and :meth:`Source.open`, with its typed :attr:`Source.Options`, registered
+with :func:`ross.datasets.sources.register_source` (see the package's docstring).
 """
 
 from __future__ import annotations
@@ -12,8 +14,9 @@ from __future__ import annotations
 import hashlib
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -22,10 +25,15 @@ from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan
 from ross.sensors.calib_yaml import Calib
 from ross.fileio import read_yaml
+from ross.options import from_mapping
+
+#: keys of the ``source`` config node that every source has and label generation reads
+#: (``kind`` picks the source, ``extrinsics`` the projection's T_radar_lidar): not source options
+COMMON_KEYS = ("kind", "extrinsics")
 
 
 class Recording(ABC):
-    """One sequence of a raw recording.
+    """One sequence's raw data as a source yields it.
 
     Attributes:
         name: the sequence name (the HDF5 file is ``<name>.h5``).
@@ -40,7 +48,7 @@ class Recording(ABC):
 
     @abstractmethod
     def radar_scans(self) -> Iterator[PolarScan]:
-        """Radar revolutions in time order."""
+        """Radar scans (revolutions) in time order, each with per-azimuth times."""
 
     @abstractmethod
     def lidar_scans(self) -> Iterator[LidarScan]:
@@ -76,17 +84,29 @@ class Recording(ABC):
         """A short string that changes when the recording's content changes (the config hash)."""
 
 
-class Source(ABC):
-    """A folder of raw sequences of one kind (twin folders, bags, radar-PNG folders)."""
+@dataclass(frozen=True)
+class NoOptions:
+    """The options of a source that has none of its own."""
 
-    #: the name of the source in ``conf/labels/source/`` (``source.kind``)
-    kind: str = ""
+
+class Source(ABC):
+    """A folder of raw sequences of one kind (twin folders, bags, radar-PNG folders).
+
+    ``options`` are the rest of the ``source`` config node, checked against :attr:`Options`
+    (unknown keys and wrong types raise :class:`~ross.errors.RossConfigError`) into
+    :attr:`options`.
+    """
+
+    #: the name of the source in ``conf/labels/source/`` (``source.kind``; set by ``register_source``)
+    kind: ClassVar[str] = ""
+    #: the typed options of the source: a dataclass whose fields are the keys of its config file
+    Options: ClassVar[type] = NoOptions
 
     def __init__(self, raw_dir: str | Path, **options: Any) -> None:
+        self.options = from_mapping(self.Options, options, "source", ignore=COMMON_KEYS)
         self.raw_dir = Path(raw_dir)
         if not self.raw_dir.is_dir():
             raise RossDataError(f"{self.raw_dir}: raw data folder not found")
-        self.options = options
 
     @abstractmethod
     def sequences(self) -> list[str]:

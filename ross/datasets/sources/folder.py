@@ -18,10 +18,13 @@ at the sweep stamp (no deskew).
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
+from ross.datasets.sources import register_source
 from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossConfigError, RossDataError
 from ross.sensors import lidar as lidar_io
@@ -32,10 +35,10 @@ from ross.sensors.calib_yaml import read_calib
 
 
 class FolderRecording(Recording):
-    """One folder of radar PNGs, lidar scans and label files."""
+    """One sequence folder of radar PNGs, lidar scans and label files."""
 
     def __init__(self, path: Path, time_from_azimuth: str | None = None, lidar_period_us: int = 100_000,
-                 calib: str | None = None) -> None:
+                 calib: str | Path | None = None) -> None:
         self.path = Path(path)
         self.name = self.path.name
         self.calib = read_calib(Path(calib) if calib else self.path / "calib.yaml")
@@ -86,10 +89,21 @@ class FolderRecording(Recording):
         return file_fingerprint(files) + f"-{len(self.radar_stamps)}-{len(self.lidar_stamps)}"
 
 
+@dataclass(frozen=True)
+class FolderOptions:
+    """``conf/labels/source/folder.yaml``."""
+
+    time_from_azimuth: Literal["cw", "ccw"] | None = None  #: without per-point times: spread by azimuth
+    lidar_period_us: int = 100_000  #: the sweep period for time_from_azimuth
+    calib: str | Path | None = None  #: one calib.yaml for every sequence (None: <sequence>/calib.yaml)
+
+
+@register_source("folder")
 class FolderSource(Source):
     """``<raw_dir>/<sequence>/`` folders with ``radar/`` and ``lidar/`` sub-folders."""
 
-    kind = "folder"
+    Options = FolderOptions
+    options: FolderOptions
 
     def sequences(self) -> list[str]:
         names = sorted(p.name for p in self.raw_dir.iterdir() if (p / "radar").is_dir() and (p / "lidar").is_dir())
@@ -99,5 +113,5 @@ class FolderSource(Source):
 
     def open(self, name: str) -> FolderRecording:
         o = self.options
-        return FolderRecording(self.raw_dir / name, time_from_azimuth=o.get("time_from_azimuth"),
-                              lidar_period_us=int(o.get("lidar_period_us", 100_000)), calib=o.get("calib"))
+        return FolderRecording(self.raw_dir / name, time_from_azimuth=o.time_from_azimuth,
+                               lidar_period_us=o.lidar_period_us, calib=o.calib)

@@ -8,10 +8,13 @@ clouds' ``label`` field (twin exports) or a model; there is no truth in a bag.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
+from ross.datasets.sources import register_source
 from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossDataError
+from ross.sensors.bag_types import BagTopics
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan
 
@@ -19,13 +22,11 @@ from ross.sensors.navtech import PolarScan
 class BagRecording(Recording):
     """One bag; the calibration is the bag's ``calib.yaml`` (or ``calib`` given)."""
 
-    def __init__(self, path: Path, topics: dict[str, str | None] | None = None, calib: str | None = None,
+    def __init__(self, path: Path, topics: BagTopics | None = None, calib: str | Path | None = None,
                  resolution_m: float | None = None) -> None:
         from ross.sensors.bag_reader import BagReader
-        from ross.sensors.bag_types import BagTopics
 
-        bag_topics = BagTopics(**{k: v for k, v in (topics or {}).items() if k in ("lidar", "imu", "radar")})
-        self.bag = BagReader(path, topics=bag_topics, calib=calib, resolution_m=resolution_m)
+        self.bag = BagReader(path, topics=topics or BagTopics(), calib=calib, resolution_m=resolution_m)
         if self.bag.calib is None:
             raise RossDataError(f"{path}: no calib.yaml found for the bag (in the bag folder, <stem>.calib.yaml "
                                 "or its parent folder); set source.calib")
@@ -44,10 +45,21 @@ class BagRecording(Recording):
         return file_fingerprint(files)
 
 
+@dataclass(frozen=True)
+class RosbagOptions:
+    """``conf/labels/source/rosbag.yaml``."""
+
+    topics: BagTopics | None = None  #: topic names (None: the defaults of BagTopics)
+    calib: str | Path | None = None  #: one calib.yaml for every bag (None: found beside each bag)
+    resolution_m: float | None = None  #: overrides the radar bin size of the calib
+
+
+@register_source("rosbag")
 class RosbagSource(Source):
     """A folder of bags (ROS 2 folders with ``metadata.yaml``, or ROS 1 ``.bag`` files)."""
 
-    kind = "rosbag"
+    Options = RosbagOptions
+    options: RosbagOptions
 
     def _paths(self) -> dict[str, Path]:
         out: dict[str, Path] = {}
@@ -71,5 +83,4 @@ class RosbagSource(Source):
         if name not in paths:
             raise RossDataError(f"{self.raw_dir}: no bag named {name!r}; have {', '.join(paths) or 'none'}")
         o = self.options
-        return BagRecording(paths[name], topics=o.get("topics"), calib=o.get("calib"),
-                           resolution_m=o.get("resolution_m"))
+        return BagRecording(paths[name], topics=o.topics, calib=o.calib, resolution_m=o.resolution_m)

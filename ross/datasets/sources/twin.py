@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ross.datasets.sources import register_source
 from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossDataError
 from ross.sensors.lidar import LidarScan
@@ -58,10 +59,12 @@ class TwinRecording(Recording):
         return file_fingerprint([self.folder.path / META, self.folder.path / "calib.yaml"])
 
 
+@register_source("twin")
 class TwinSource(Source):
-    """``<raw_dir>/<sequence>/`` folders written by ``ross sim`` (or any TwinFolderWriter)."""
+    """``<raw_dir>/<sequence>/`` folders written by ``ross sim`` (or any TwinFolderWriter).
 
-    kind = "twin"
+    No options of its own (``source.extrinsics`` can pick the twin's true calibration: ``truth``).
+    """
 
     def sequences(self) -> list[str]:
         names = sorted(p.name for p in self.raw_dir.iterdir() if (p / META).is_file())
