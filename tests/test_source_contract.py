@@ -335,3 +335,12 @@ def test_the_contract_catches_broken_sources(mutant, synthetic, tmp_path):
 
     with pytest.raises(AssertionError, match=message):
         check_source(lambda: Broken(tiny.raw_dir), tiny)
+
+
+def test_nested_options_are_checked_too(tmp_path):
+    with pytest.raises(RossConfigError, match=r"source\.topics\.lidr: unknown option; did you mean source\.topics\.lidar\?"):
+        make_source("rosbag", tmp_path, topics={"lidr": "/os1/points"})
+    with pytest.raises(RossConfigError, match=r"source\.topics\.radar=3: expected str or null"):
+        make_source("rosbag", tmp_path, topics={"radar": 3})
+    partial = make_source("rosbag", tmp_path, topics={"lidar": "/os1/points"}).options.topics
+    assert (partial.lidar, partial.imu, partial.radar) == ("/os1/points", "/imu/data", "/navtech/fft_data")
