@@ -26,8 +26,8 @@ from ross.datasets.lidar import (
     split_scans,
 )
 from ross.errors import RossConfigError, RossDataError
-from ross.sensors.lidar import write_bin, write_label
 from ross.sensors.calib_yaml import Calib
+from ross.sensors.lidar import write_bin, write_label
 from ross.sensors.twin_folder import TwinFolder, TwinFolderWriter
 from ross.taxonomy import IGNORE_INDEX, NAME_TO_ID, RELLIS_IDS
 from ross.utils.instantiate import instantiate

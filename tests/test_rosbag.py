@@ -10,10 +10,10 @@ from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import Writer as Writer2
 
 from ross.errors import RossDataError
-from ross.sensors.lidar import LidarScan
 from ross.sensors.bag_reader import BagReader
 from ross.sensors.bag_types import NAVTECH_MSGTYPE, BagTopics, typestore
 from ross.sensors.bag_writer import iter_sequence_messages, write_sequence_bag
+from ross.sensors.lidar import LidarScan
 from ross.sensors.pointcloud2 import lidar_scan_to_pointcloud2, pointcloud2_to_array
 from ross.sensors.twin_folder import TwinFolder
 from test_sensors_io import make_tiny_sequence

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from ross.errors import RossDataError
+from ross.fileio import atomic_path, read_yaml, write_png, write_text, write_yaml
 from ross.sensors import lidar as lidar_io
+from ross.sensors.calib_yaml import Calib
 from ross.sensors.imu import ImuData, read_imu_csv, write_imu_csv
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan, azimuth_to_encoder, encoder_to_azimuth
@@ -20,9 +22,7 @@ from ross.sensors.poses import (
     write_stamped_poses,
     write_tum_poses,
 )
-from ross.sensors.calib_yaml import Calib
 from ross.sensors.twin_folder import TwinFolder, TwinFolderWriter
-from ross.fileio import atomic_path, read_yaml, write_png, write_text, write_yaml
 
 RELLIS_CLASSES = {0, 3, 4, 17, 18, 19, 23, 31, 33}
 

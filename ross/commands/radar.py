@@ -29,6 +29,7 @@ import numpy as np
 
 from ross.errors import RossDataError
 from ross.fileio import write_png
+from ross.sensors.calib_yaml import read_calib
 from ross.sensors.navtech import (
     DEFAULT_ENCODER_SIZE,
     KNOWN_RESOLUTIONS_M,
@@ -36,7 +37,6 @@ from ross.sensors.navtech import (
     PolarToCartesian,
     read_polar_png,
 )
-from ross.sensors.calib_yaml import read_calib
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -24,11 +24,11 @@ from rosbags.highlevel import AnyReader
 from ross.errors import RossDataError
 from ross.sensors.azimuth_messages import assemble_scans
 from ross.sensors.bag_types import IMU_MSGTYPE, POINTCLOUD2_MSGTYPE, BagTopics, stamp_ns, typestore
+from ross.sensors.calib_yaml import Calib, read_calib
 from ross.sensors.imu import ImuData
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan
 from ross.sensors.pointcloud2 import pointcloud2_to_lidar_scan
-from ross.sensors.calib_yaml import Calib, read_calib
 
 __all__ = ["BagReader"]
 

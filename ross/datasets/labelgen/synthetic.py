@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ross.geometry import from_xyz_rpy, invert, se2
+from ross.sensors.calib_yaml import Calib
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import PolarScan, azimuth_to_encoder, grid_coordinates
-from ross.sensors.calib_yaml import Calib
 from ross.sensors.twin_folder import TwinFolderWriter
 
 GRASS, TREE, BUSH = 3, 4, 19

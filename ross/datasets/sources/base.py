@@ -21,11 +21,11 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ross.errors import RossDataError
-from ross.sensors.lidar import LidarScan
-from ross.sensors.navtech import PolarScan
-from ross.sensors.calib_yaml import Calib
 from ross.fileio import read_yaml
 from ross.options import from_mapping
+from ross.sensors.calib_yaml import Calib
+from ross.sensors.lidar import LidarScan
+from ross.sensors.navtech import PolarScan
 
 #: keys of the ``source`` config node that every source has and label generation reads
 #: (``kind`` picks the source, ``extrinsics`` the projection's T_radar_lidar): not source options

@@ -27,11 +27,11 @@ import numpy as np
 from ross.datasets.sources import register_source
 from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossConfigError, RossDataError
+from ross.fileio import list_stamps
 from ross.sensors import lidar as lidar_io
+from ross.sensors.calib_yaml import read_calib
 from ross.sensors.lidar import LidarScan
 from ross.sensors.navtech import DEFAULT_ENCODER_SIZE, PolarScan, read_polar_png
-from ross.fileio import list_stamps
-from ross.sensors.calib_yaml import read_calib
 
 
 class FolderRecording(Recording):
