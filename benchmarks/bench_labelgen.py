@@ -88,7 +88,7 @@ def labelled_cloud(raw: Path, n_points: int) -> tuple[np.ndarray, np.ndarray]:
     rec = src.open(src.sequences()[0])
     traj = Trajectory(*rec.truth_poses("lidar"))
     xs, ls = [], []
-    for scan in rec.lidar_scans():
+    for scan in rec.lidar_sweeps():
         if not traj.covers(scan.stamp_us + int(scan.time_offset_us.min()), scan.stamp_us + int(scan.time_offset_us.max())):
             continue
         keep = scan.returns() & (scan.labels != 0)

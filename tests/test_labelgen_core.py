@@ -12,7 +12,7 @@ from ross.datasets.labelgen.deskew import deskew_to_world
 from ross.datasets.labelgen.vote import VoxelVote, reduce_points, voxel_vote
 from ross.geometry import from_xyz_rpy, invert
 from ross.sensors import lidar as lidar_io
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
 
 T0 = 1_700_000_000_000_000
@@ -154,14 +154,14 @@ def test_deskew_moves_each_point_with_its_own_time():
     t = np.array([T0, T0 + 100_000])
     poses = np.stack([np.eye(4), from_xyz_rpy(1.0, 0, 0, 0, 0, 0)])
     traj = Trajectory(t, poses)
-    scan = LidarScan(stamp_us=T0, points=np.array([[2.0, 0, 0, 0], [2.0, 0, 0, 0]], np.float32),
+    scan = LidarSweep(stamp_us=T0, points=np.array([[2.0, 0, 0, 0], [2.0, 0, 0, 0]], np.float32),
                      time_offset_us=np.array([0, 50_000], np.int32))
     world = deskew_to_world(scan, traj)
     np.testing.assert_allclose(world[:, 0], [2.0, 2.5], atol=1e-6)
     # the label-generation kernel deskews the same way: the points land 0.5 m apart in the voxel map
     from ross.datasets.labelgen.accumulate import sweep_pairs
 
-    off_edges = LidarScan(stamp_us=T0, points=np.array([[2.05, 0, 0, 0], [2.05, 0, 0, 0]], np.float32),
+    off_edges = LidarSweep(stamp_us=T0, points=np.array([[2.05, 0, 0, 0], [2.05, 0, 0, 0]], np.float32),
                           time_offset_us=np.array([0, 50_000], np.int32))
     vote = VoxelVote(0.1)
     vote.add_pairs(*sweep_pairs(off_edges, np.array([3, 4]), traj, 0.1, 1.0, 80.0, False, "test")[:3])

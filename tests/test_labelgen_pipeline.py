@@ -198,8 +198,8 @@ class _Broken(TwinRecording):
 
     defect = ""
 
-    def lidar_scans(self):
-        for k, scan in enumerate(super().lidar_scans()):
+    def lidar_sweeps(self):
+        for k, scan in enumerate(super().lidar_sweeps()):
             if k == 2 and self.defect == "empty_lidar":
                 scan.points, scan.time_offset_us, scan.labels = scan.points[:0], scan.time_offset_us[:0], scan.labels[:0]
             if k == 2 and self.defect == "nan":

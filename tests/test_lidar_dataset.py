@@ -17,13 +17,13 @@ from ross.datasets.lidar import (
     LidarDataModule,
     LidarSegDataset,
     PointAugment,
-    ScanFile,
+    SweepFile,
     beam_from_elevation,
     beam_index,
     class_set,
-    collate_scans,
+    collate_sweeps,
     get_layout,
-    split_scans,
+    split_sweeps,
 )
 from ross.errors import RossConfigError, RossDataError
 from ross.sensors.calib_yaml import Calib
@@ -74,7 +74,7 @@ def _rellis_root(tmp_path: Path) -> tuple[Path, dict[str, tuple[np.ndarray, np.n
 def test_rellis3d_split_lists_pair_each_scan_with_its_labels(tmp_path):
     root, truth = _rellis_root(tmp_path)
     layout = get_layout("rellis3d")
-    train = split_scans(layout, root, "pt_train.lst")
+    train = split_sweeps(layout, root, "pt_train.lst")
     assert [(s.points.relative_to(root).as_posix(), s.sequence) for s in train] == [
         (f"00001/{RELLIS_BIN}/000000.bin", "00001"), (f"00000/{RELLIS_BIN}/000001.bin", "00000")]
     ds = LidarSegDataset(train, remap=RELLIS_REMAP)
@@ -86,8 +86,8 @@ def test_rellis3d_split_lists_pair_each_scan_with_its_labels(tmp_path):
         assert np.array_equal(s["labels"].numpy(), RELLIS_REMAP[lab & 0xFFFF].astype(np.int64))
     assert 255 in ds[1]["labels"].tolist()  # scan 000001 of 00000 holds void
     # sequence names instead of a list file; the label column of a list file may be left out
-    assert [s.points.name for s in split_scans(layout, root, ["00001"])] == ["000000.bin", "000001.bin"]
-    (val,) = split_scans(layout, root, "pt_val.lst")
+    assert [s.points.name for s in split_sweeps(layout, root, ["00001"])] == ["000000.bin", "000001.bin"]
+    (val,) = split_sweeps(layout, root, "pt_val.lst")
     assert val.labels == root / "00000" / RELLIS_LABEL / "000000.label"
     # no splits given: pt_train.lst / pt_val.lst, test falls back to val
     dm = LidarDataModule(layout="rellis3d", root=root, augment=None)
@@ -102,7 +102,7 @@ def test_semantickitti_layout(tmp_path):
         _write(base / "velodyne" / "000000.bin", base / "labels" / "000000.label", *_scan(rng, n, [10]))
     layout = get_layout("semantickitti")
     assert layout.sequence_names(root) == ["00", "08"]
-    (scan,) = split_scans(layout, root, ["08"])
+    (scan,) = split_sweeps(layout, root, ["08"])
     assert scan.labels == root / "sequences/08/labels/000000.label" and scan.sequence == "08"
     assert len(LidarSegDataset([scan], remap=RELLIS_REMAP)[0]["points"]) == 5
 
@@ -135,7 +135,7 @@ def test_twin_layout_splits_from_meta_and_exact_beams(tmp_path):
 # ----------------------------------------------------------------------------- bad inputs
 
 
-def _bad_inputs(tmp_path: Path) -> dict[str, tuple[ScanFile, Path]]:
+def _bad_inputs(tmp_path: Path) -> dict[str, tuple[SweepFile, Path]]:
     rng = np.random.default_rng(2)
     out = {}
     for case in ("missing_label", "bad_size", "count", "unknown_id"):
@@ -146,7 +146,7 @@ def _bad_inputs(tmp_path: Path) -> dict[str, tuple[ScanFile, Path]]:
             lab.unlink()
         if case == "bad_size":
             p.write_bytes(p.read_bytes()[:-4])
-        out[case] = (ScanFile(p, lab, case), p if case == "bad_size" else lab)
+        out[case] = (SweepFile(p, lab, case), p if case == "bad_size" else lab)
     return out
 
 
@@ -160,9 +160,9 @@ def test_bad_input_names_the_file(tmp_path, case):
 def test_bad_split_names_the_path(tmp_path):
     root, _ = _rellis_root(tmp_path)
     with pytest.raises(RossDataError, match=re.escape(str(root / "pt_nope.lst"))):
-        split_scans(get_layout("rellis3d"), root, "pt_nope.lst")
+        split_sweeps(get_layout("rellis3d"), root, "pt_nope.lst")
     with pytest.raises(RossDataError, match="00009"):
-        split_scans(get_layout("rellis3d"), root, ["00009"])
+        split_sweeps(get_layout("rellis3d"), root, ["00009"])
     with pytest.raises(RossConfigError, match="twin"):
         get_layout("kitti360")
 
@@ -188,7 +188,7 @@ def test_class_sets():
 
 def test_real_rellis3d_scan(realdata):
     folder = realdata / "rellis3d"
-    scan = ScanFile(folder / "000104.bin", folder / "000104.label", "00000")
+    scan = SweepFile(folder / "000104.bin", folder / "000104.label", "00000")
     raw = np.fromfile(scan.labels, np.uint32) & 0xFFFF
     assert set(np.unique(raw).tolist()) == REAL_CLASSES
     full = LidarSegDataset([scan], remap=RELLIS_REMAP, drop_no_return=False)[0]
@@ -221,7 +221,7 @@ def test_mmdet3d_semantickitti_sample(realdata, tmp_path):
     for sub, name in (("velodyne", "000000.bin"), ("labels", "000000.label")):
         (seq / sub).mkdir(parents=True)
         (seq / sub / name).symlink_to(src / name)
-    (scan,) = split_scans(get_layout("semantickitti"), tmp_path, ["00"])
+    (scan,) = split_sweeps(get_layout("semantickitti"), tmp_path, ["00"])
     with pytest.raises(RossDataError, match=re.escape(str(scan.labels))):
         LidarSegDataset([scan], remap=RELLIS_REMAP)[0]
     table = np.full(260, 255, np.uint8)
@@ -303,7 +303,7 @@ def twin(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_beam_subsampling_halves_a_twin_sweep(twin):
     seq = TwinFolder(twin / "seq_00")
     sweep = seq.read_lidar(int(seq.lidar_stamps_us[0]))
-    (scan,) = split_scans(get_layout("twin"), twin, ["seq_00"])[:1]
+    (scan,) = split_sweeps(get_layout("twin"), twin, ["seq_00"])[:1]
     assert scan.sensor == BeamSpec(beams=128, fov_deg=45.0, order="row_major")
     half = LidarSegDataset([scan], remap=RELLIS_REMAP, beams=BeamSubsample(every=2), drop_no_return=False)[0]
     even = sweep.ring % 2 == 0
@@ -340,7 +340,7 @@ def test_elevation_beams_need_a_sensor_and_organised_orders_check_the_count():
 def test_collate_batch_index():
     def sample(n: int, v: float) -> dict:
         return {"points": torch.full((n, 4), v), "labels": torch.full((n,), int(v)), "sequence": "s", "index": n}
-    b = collate_scans([sample(3, 1.0), sample(0, 5.0), sample(2, 2.0)])
+    b = collate_sweeps([sample(3, 1.0), sample(0, 5.0), sample(2, 2.0)])
     assert b["batch"].dtype == torch.int64 and b["batch"].tolist() == [0, 0, 0, 2, 2]
     assert b["counts"].tolist() == [3, 0, 2] and b["points"].shape == (5, 4)
     assert b["points"][:, 0].tolist() == [1, 1, 1, 2, 2] and b["labels"].tolist() == [1, 1, 1, 2, 2]

@@ -13,8 +13,8 @@ from ross.errors import RossDataError
 from ross.sensors.bag_reader import BagReader
 from ross.sensors.bag_types import NAVTECH_MSGTYPE, BagTopics, typestore
 from ross.sensors.bag_writer import iter_sequence_messages, write_sequence_bag
-from ross.sensors.lidar import LidarScan
-from ross.sensors.pointcloud2 import lidar_scan_to_pointcloud2, pointcloud2_to_array
+from ross.sensors.lidar import LidarSweep
+from ross.sensors.pointcloud2 import lidar_sweep_to_pointcloud2, pointcloud2_to_array
 from ross.sensors.twin_folder import TwinFolder
 from test_sensors_io import make_tiny_sequence
 
@@ -42,7 +42,7 @@ def _assert_same_recording(rec: BagReader, seq: TwinFolder) -> None:
         np.testing.assert_array_equal(got.azimuth_time_us, want.azimuth_time_us)
         assert (got.resolution_m, got.range_offset_m, got.encoder_size) == (
             want.resolution_m, want.range_offset_m, want.encoder_size)
-    lidar = list(rec.lidar_scans())
+    lidar = list(rec.lidar_sweeps())
     assert [s.stamp_us for s in lidar] == seq.lidar_stamps_us.tolist()
     for got in lidar:
         want = seq.read_lidar(got.stamp_us)
@@ -184,7 +184,7 @@ def test_plain_ouster_cloud_without_label(tmp_path: Path) -> None:
     with Writer2(bag, version=9) as writer:
         conn = writer.add_connection("/ouster/points", "sensor_msgs/msg/PointCloud2", typestore=store)
         writer.write(conn, 1, store.serialize_cdr(msg, "sensor_msgs/msg/PointCloud2"))
-    (scan,) = BagReader(bag, topics=BagTopics(imu=None, radar=None)).lidar_scans()
+    (scan,) = BagReader(bag, topics=BagTopics(imu=None, radar=None)).lidar_sweeps()
     assert scan.stamp_us == 1_700_000_000_123_456 and scan.labels is None
     np.testing.assert_array_equal(scan.points[:, 0], ref["arr"]["x"])
     np.testing.assert_array_equal(scan.points[:, 3], ref["arr"]["intensity"])
@@ -196,10 +196,10 @@ def test_pointcloud2_roundtrip_and_bad_fields() -> None:
     store = typestore(2)
     rng = np.random.default_rng(6)
     n = 4 * 16
-    scan = LidarScan(stamp_us=1_700_000_000_000_001, points=rng.normal(size=(n, 4)).astype(np.float32),
+    scan = LidarSweep(stamp_us=1_700_000_000_000_001, points=rng.normal(size=(n, 4)).astype(np.float32),
                      time_offset_us=np.arange(n, dtype=np.int32) * 1000, labels=np.full(n, 19, np.uint16),
                      ring=(np.arange(n) // 16).astype(np.uint16))
-    msg = lidar_scan_to_pointcloud2(store, scan, columns=16)
+    msg = lidar_sweep_to_pointcloud2(store, scan, columns=16)
     assert (msg.height, msg.width, msg.point_step) == (4, 16, 28)
     arr = pointcloud2_to_array(msg)
     assert set(arr.dtype.names) == {"x", "y", "z", "intensity", "t", "ring", "label"}
@@ -212,5 +212,5 @@ def test_pointcloud2_roundtrip_and_bad_fields() -> None:
     with pytest.raises(RossDataError, match="fewer than 64 points"):
         pointcloud2_to_array(msg)
     with pytest.raises(RossDataError, match="offsets must lie"):
-        lidar_scan_to_pointcloud2(store, LidarScan(stamp_us=0, points=scan.points,
+        lidar_sweep_to_pointcloud2(store, LidarSweep(stamp_us=0, points=scan.points,
                                                    time_offset_us=-scan.time_offset_us - 1))

@@ -12,7 +12,7 @@ from ross.fileio import atomic_path, read_yaml, write_png, write_text, write_yam
 from ross.sensors import lidar as lidar_io
 from ross.sensors.calib_yaml import Calib
 from ross.sensors.imu import ImuData, read_imu_csv, write_imu_csv
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan, azimuth_to_encoder, encoder_to_azimuth
 from ross.sensors.poses import (
     read_kitti_poses,
@@ -63,7 +63,7 @@ def make_tiny_sequence(path: Path, *, n_radar: int = 3, n_lidar: int = 4, azimut
     for k in range(n_lidar):
         pts = rng.normal(scale=10.0, size=(n, 4)).astype(np.float32)
         pts[rng.random(n) < 0.1] = 0.0  # no-return points of an organised scan
-        w.write_lidar(LidarScan(stamp_us=t0 + k * 100_000, points=pts,
+        w.write_lidar(LidarSweep(stamp_us=t0 + k * 100_000, points=pts,
                                 time_offset_us=np.sort(rng.integers(0, 100_000, n)).astype(np.int32),
                                 labels=rng.choice(sorted(RELLIS_CLASSES), n).astype(np.uint16) if labels else None))
     m = 50

@@ -32,7 +32,7 @@ from ross.datasets.sources.base import COMMON_KEYS, Recording, Source
 from ross.datasets.sources.twin import TwinRecording, TwinSource
 from ross.errors import RossConfigError, RossDataError
 from ross.sensors.calib_yaml import Calib
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
 from labelgen_fixtures import labels_config
 
@@ -145,10 +145,10 @@ def check_recording(rec: Recording) -> None:
     n = rec.num_radar_scans()
     assert n is None or n == len(scans), f"num_radar_scans() = {n}, iterated {len(scans)}"
 
-    sweeps = list(rec.lidar_scans())
+    sweeps = list(rec.lidar_sweeps())
     assert sweeps, "no lidar sweeps"
     for sweep in sweeps:
-        assert isinstance(sweep, LidarScan), type(sweep)
+        assert isinstance(sweep, LidarSweep), type(sweep)
         k = len(sweep.points)
         assert sweep.points.shape == (k, 4) and sweep.points.dtype == np.float32, "points (N, 4) float32"
         assert sweep.time_offset_us.shape == (k,) and int(sweep.time_offset_us.min()) >= 0, \
@@ -156,8 +156,8 @@ def check_recording(rec: Recording) -> None:
         assert sweep.labels is None or sweep.labels.shape == (k,), "labels (N,)"
     starts = [s.stamp_us for s in sweeps]
     assert all(b > a for a, b in zip(starts, starts[1:])), "lidar sweeps not in time order"
-    n = rec.num_lidar_scans()
-    assert n is None or n == len(sweeps), f"num_lidar_scans() = {n}, iterated {len(sweeps)}"
+    n = rec.num_lidar_sweeps()
+    assert n is None or n == len(sweeps), f"num_lidar_sweeps() = {n}, iterated {len(sweeps)}"
 
     grid = rec.truth_grid
     assert rec.has_truth == (grid is not None), "has_truth"
@@ -280,8 +280,8 @@ class _WrongCount(_Rec):
 
 
 class _CentredSweepTimes(_Rec):
-    def lidar_scans(self) -> Iterator[LidarScan]:
-        for s in super().lidar_scans():
+    def lidar_sweeps(self) -> Iterator[LidarSweep]:
+        for s in super().lidar_sweeps():
             mid = int(np.median(s.time_offset_us))
             yield dataclasses.replace(s, stamp_us=s.stamp_us + mid, time_offset_us=s.time_offset_us - mid)
 

@@ -1,1 +1,1 @@
-"""Sensor data in memory and on disk: Navtech radar, lidar scans, IMU, ROS bags."""
+"""Sensor data in memory and on disk: Navtech radar, lidar sweeps, IMU, ROS bags."""

@@ -26,9 +26,9 @@ from ross.sensors.azimuth_messages import assemble_scans
 from ross.sensors.bag_types import IMU_MSGTYPE, POINTCLOUD2_MSGTYPE, BagTopics, stamp_ns, typestore
 from ross.sensors.calib_yaml import Calib, read_calib
 from ross.sensors.imu import ImuData
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
-from ross.sensors.pointcloud2 import pointcloud2_to_lidar_scan
+from ross.sensors.pointcloud2 import pointcloud2_to_lidar_sweep
 
 __all__ = ["BagReader"]
 
@@ -42,7 +42,7 @@ def _find_calib(path: Path) -> Path | None:
 class BagReader:
     """A ROS 1 (``.bag`` file, or a folder of them) or ROS 2 (bag folder) bag.
 
-    Iterate :meth:`radar_scans` and :meth:`lidar_scans` (each in time order), read :meth:`imu`,
+    Iterate :meth:`radar_scans` and :meth:`lidar_sweeps` (each in time order), read :meth:`imu`,
     and use :attr:`calib` (None when no calib.yaml is found and none was given). A bag that
     lacks an asked-for topic raises :class:`RossDataError` naming the bag, the missing topics
     and the topics it has. ``resolution_m`` overrides the radar bin size of the calib.
@@ -108,12 +108,12 @@ class BagReader:
             for conn, t_ns, raw in reader.messages(connections=conns):
                 yield t_ns, reader.deserialize(raw, conn.msgtype)
 
-    def lidar_scans(self) -> Iterator[LidarScan]:
+    def lidar_sweeps(self) -> Iterator[LidarSweep]:
         """LIDAR sweeps in bag order (stamp = header stamp = sweep start, us)."""
         if not self.topics.lidar:
             raise RossDataError(f"{self.path}: no lidar topic configured")
         for t_ns, msg in self._messages(self.topics.lidar):
-            yield pointcloud2_to_lidar_scan(msg, f"{self.path}: {self.topics.lidar} at {t_ns} ns")
+            yield pointcloud2_to_lidar_sweep(msg, f"{self.path}: {self.topics.lidar} at {t_ns} ns")
 
     def imu(self) -> ImuData:
         """All IMU samples (header stamps, us), sorted by time."""

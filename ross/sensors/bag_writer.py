@@ -32,7 +32,7 @@ from ross.sensors.bag_types import (
     header,
     typestore,
 )
-from ross.sensors.pointcloud2 import lidar_scan_to_pointcloud2
+from ross.sensors.pointcloud2 import lidar_sweep_to_pointcloud2
 from ross.sensors.twin_folder import TwinFolder
 
 __all__ = ["iter_sequence_messages", "write_sequence_bag"]
@@ -72,7 +72,7 @@ def iter_sequence_messages(seq: TwinFolder | str | Path, *, topics: BagTopics = 
     if topics.lidar:
         def lidar_stream() -> Iterator[tuple[int, str, str, Any]]:
             for stamp in seq.lidar_stamps_us.tolist():
-                msg = lidar_scan_to_pointcloud2(store, seq.read_lidar(stamp), columns)
+                msg = lidar_sweep_to_pointcloud2(store, seq.read_lidar(stamp), columns)
                 yield int(stamp) * 1000, topics.lidar, POINTCLOUD2_MSGTYPE, msg
         streams.append(lidar_stream())
     if topics.imu and (seq.path / "imu.csv").is_file():

@@ -1,4 +1,4 @@
-"""LIDAR scans on disk: RELLIS-3D / SemanticKITTI ``.bin`` points and ``.label`` ids."""
+"""LIDAR sweeps on disk: RELLIS-3D / SemanticKITTI ``.bin`` points and ``.label`` ids."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ def read_bin(path: str | Path) -> np.ndarray:
     """Points ``(N, 4)`` float32 x, y, z, intensity from a ``.bin`` file."""
     path = Path(path)
     if not path.is_file():
-        raise RossDataError(f"{path}: lidar scan file not found")
+        raise RossDataError(f"{path}: lidar sweep file not found")
     raw = np.fromfile(path, dtype=np.float32)
     if raw.size % 4:
         raise RossDataError(f"{path}: size {raw.size * 4} bytes is not a multiple of 16 (float32 x,y,z,i)")
@@ -43,7 +43,7 @@ def write_label(path: str | Path, labels: np.ndarray) -> None:
 
 
 @dataclass
-class LidarScan:
+class LidarSweep:
     """One LIDAR sweep in the sensor frame.
 
     Attributes:

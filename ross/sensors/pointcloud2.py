@@ -1,4 +1,4 @@
-"""``sensor_msgs/msg/PointCloud2`` <-> :class:`~ross.sensors.lidar.LidarScan` (one LIDAR sweep).
+"""``sensor_msgs/msg/PointCloud2`` <-> :class:`~ross.sensors.lidar.LidarSweep` (one LIDAR sweep).
 
 Written clouds have the Ouster fields ``x, y, z, intensity`` (float32), ``t`` (uint32, ns since
 the sweep start), ``ring`` (uint16), and, when the sweep is labelled (twin exports), ``label``
@@ -26,19 +26,19 @@ from ross.sensors.bag_types import (
     header,
     stamp_ns,
 )
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 
-__all__ = ["lidar_scan_to_pointcloud2", "pointcloud2_to_array", "pointcloud2_to_lidar_scan"]
+__all__ = ["lidar_sweep_to_pointcloud2", "pointcloud2_to_array", "pointcloud2_to_lidar_sweep"]
 
 
-def lidar_scan_to_pointcloud2(store: Typestore, scan: LidarScan, columns: int | None = None,
+def lidar_sweep_to_pointcloud2(store: Typestore, scan: LidarSweep, columns: int | None = None,
                               frame_id: str = LIDAR_FRAME) -> Any:
     """A ``PointCloud2`` of ``scan`` (organised ``N // columns`` x ``columns`` when ``columns``
     divides N); header stamp = sweep start, ``t`` = offset in ns, ``label`` when labelled."""
     n = len(scan.points)
     offsets = np.asarray(scan.time_offset_us, dtype=np.int64)
     if n and (offsets.min() < 0 or offsets.max() * 1000 >= 2**32):
-        raise RossDataError(f"lidar scan {scan.stamp_us}: per-point offsets must lie in [0, 4.29 s) for uint32 ns `t`")
+        raise RossDataError(f"lidar sweep {scan.stamp_us}: per-point offsets must lie in [0, 4.29 s) for uint32 ns `t`")
     fields = [("x", 0, "f4"), ("y", 4, "f4"), ("z", 8, "f4"), ("intensity", 12, "f4"), ("t", 16, "u4")]
     step = 20
     if scan.ring is not None:
@@ -104,7 +104,7 @@ def pointcloud2_to_array(msg: Any, where: str = "PointCloud2") -> np.ndarray:
     return np.frombuffer(buf, dtype=dtype, count=n)
 
 
-def pointcloud2_to_lidar_scan(msg: Any, where: str) -> LidarScan:
+def pointcloud2_to_lidar_sweep(msg: Any, where: str) -> LidarSweep:
     """The sweep of a ``PointCloud2``: stamp = header stamp (us), per-point offsets from ``t``
     (ns, rounded to us) or ``time`` (s), else 0; ``label`` (low 16 bits) and ``ring`` when present."""
     arr = pointcloud2_to_array(msg, where)
@@ -125,5 +125,5 @@ def pointcloud2_to_lidar_scan(msg: Any, where: str) -> LidarScan:
         offsets = np.zeros(n, dtype=np.int64)
     labels = (arr["label"].astype(np.uint32) & 0xFFFF).astype(np.uint16) if "label" in names else None
     ring = arr["ring"].astype(np.uint16) if "ring" in names else None
-    return LidarScan(stamp_us=stamp_ns(msg.header) // 1000, points=points,
+    return LidarSweep(stamp_us=stamp_ns(msg.header) // 1000, points=points,
                      time_offset_us=offsets.astype(np.int32), labels=labels, ring=ring)

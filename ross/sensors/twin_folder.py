@@ -31,7 +31,7 @@ from ross.fileio import list_stamps, read_yaml, write_png, write_yaml
 from ross.sensors import lidar as lidar_io
 from ross.sensors.calib_yaml import Calib, read_calib
 from ross.sensors.imu import ImuData, read_imu_csv, write_imu_csv
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import (
     DEFAULT_ENCODER_SIZE,
     PolarScan,
@@ -71,7 +71,7 @@ class TwinFolder:
         return read_polar_png(self.path / "radar" / f"{stamp_us}.png", resolution_m=res, range_offset_m=offset,
                               encoder_size=DEFAULT_ENCODER_SIZE if enc is None else enc)
 
-    def read_lidar(self, stamp_us: int, with_labels: bool = True) -> LidarScan:
+    def read_lidar(self, stamp_us: int, with_labels: bool = True) -> LidarSweep:
         """The lidar sweep starting at ``stamp_us``, with its per-point times and (if present) labels."""
         points = lidar_io.read_bin(self.path / "lidar" / f"{stamp_us}.bin")
         time_path = self.path / "lidar" / f"{stamp_us}.time.npy"
@@ -86,7 +86,7 @@ class TwinFolder:
             labels = lidar_io.read_label(label_path, num_points=len(points))
         columns = int(self.calib.lidar.get("columns", 0))
         ring = (np.arange(len(points)) // columns).astype(np.uint16) if columns else None
-        return LidarScan(stamp_us=int(stamp_us), points=points, time_offset_us=offsets.astype(np.int32, copy=False),
+        return LidarSweep(stamp_us=int(stamp_us), points=points, time_offset_us=offsets.astype(np.int32, copy=False),
                          labels=labels, ring=ring)
 
     def read_imu(self) -> ImuData:
@@ -133,7 +133,7 @@ class TwinFolderWriter:
             write_png(self.path / "truth" / "radar_labels" / f"{scan.stamp_us}.png",
                       np.asarray(truth_label, dtype=np.uint8))
 
-    def write_lidar(self, scan: LidarScan) -> None:
+    def write_lidar(self, scan: LidarSweep) -> None:
         lidar_io.write_bin(self.path / "lidar" / f"{scan.stamp_us}.bin", scan.points)
         np.save(self.path / "lidar" / f"{scan.stamp_us}.time.npy", np.asarray(scan.time_offset_us, dtype=np.int32))
         if scan.labels is not None:

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ross.geometry import interpolate_poses
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sim.raycast import ObjectHits, cast_objects, march_terrain, object_normals
 from ross.sim.world import World
 from ross.taxonomy import NAME_TO_ID
@@ -136,7 +136,7 @@ def _penetrate_vegetation(world: World, model: LidarModel, o: np.ndarray, d: np.
 
 
 def simulate_sweep(world: World, model: LidarModel, pose_t_us: np.ndarray, T_world_lidar: np.ndarray,
-                   stamp_us: int, rng: np.random.Generator) -> LidarScan:
+                   stamp_us: int, rng: np.random.Generator) -> LidarSweep:
     """One organised sweep starting at ``stamp_us`` from the dense lidar poses ``T_world_lidar``."""
     B, N = model.beams, model.columns
     offs = model.column_offsets_us()
@@ -183,5 +183,5 @@ def simulate_sweep(world: World, model: LidarModel, pose_t_us: np.ndarray, T_wor
     label = np.where(valid, label, 0).astype(np.uint16)
     toff = np.broadcast_to(offs[None, :], (B, N)).reshape(-1).astype(np.int32)
     ring = np.repeat(np.arange(B, dtype=np.uint16), N)
-    return LidarScan(stamp_us=int(stamp_us), points=pts, time_offset_us=toff, labels=label, ring=ring)
+    return LidarSweep(stamp_us=int(stamp_us), points=pts, time_offset_us=toff, labels=label, ring=ring)
 

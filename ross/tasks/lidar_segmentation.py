@@ -7,7 +7,7 @@ optimiser and schedule are all the radar task's own code; only the batch, the lo
 checkpoint must carry to become a labeller (:func:`ross.models.lidar_inference.load_point_labeller`)
 differ.
 
-Batches are :func:`~ross.datasets.lidar.collate.collate_scans` dicts: ``points (ΣN, F)`` float,
+Batches are :func:`~ross.datasets.lidar.collate.collate_sweeps` dicts: ``points (ΣN, F)`` float,
 ``batch (ΣN,)`` int64 scan index, ``labels (ΣN,)`` int64 training ids (255 ignored), ``counts (B,)``.
 """
 

@@ -27,7 +27,7 @@ from ross.datasets.labelgen.vote import VoxelMap, VoxelVote
 from ross.datasets.labelgen.voxel_keys import ID_TO_INDEX, XY_OFF, Z_OFF, pack_key, reduce_pairs, vote_index, num_buckets
 from ross.datasets.sources.base import Recording
 from ross.errors import RossConfigError, RossDataError
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
 
 _UNIT = np.empty(0, dtype=np.uint32)  # weights of one point each
@@ -97,7 +97,7 @@ def distinct_offsets(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return uniq, inv.astype(np.int32)
 
 
-def sweep_pairs(scan: LidarScan, labels: np.ndarray, trajectory: Trajectory, voxel_m: float,
+def sweep_pairs(scan: LidarSweep, labels: np.ndarray, trajectory: Trajectory, voxel_m: float,
                 min_range_m: float, max_range_m: float, drop_nonfinite: bool, where: str
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Deskewed world-frame (voxel, label) pairs of a sweep: ``(keys, counts, frac_sums, points_used)``.
@@ -135,7 +135,7 @@ class LabelledSweeps:
 
     def __call__(self) -> Iterator[tuple[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]]:
         """Yields ``((t0_us, t1_us), (pair_keys, counts, frac_sums))`` of the sweeps inside the trajectory."""
-        for scan in self.rec.lidar_scans():
+        for scan in self.rec.lidar_sweeps():
             where = f"sequence {self.rec.name}: lidar sweep {scan.stamp_us} us"
             if len(scan.points) == 0:
                 raise RossDataError(f"{where}: empty scan (no points)")

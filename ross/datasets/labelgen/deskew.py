@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 
 from ross.datasets.labelgen.trajectory import Trajectory
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 
 
-def deskew_to_world(scan: LidarScan, trajectory: Trajectory, mask: np.ndarray | None = None) -> np.ndarray:
+def deskew_to_world(scan: LidarSweep, trajectory: Trajectory, mask: np.ndarray | None = None) -> np.ndarray:
     """World-frame xyz ``(K, 3)`` float64 of the scan's points (``mask`` selects them).
 
     Each point is moved by the lidar pose at its own time ``stamp_us + time_offset_us``
@@ -31,7 +31,7 @@ def deskew_to_world(scan: LidarScan, trajectory: Trajectory, mask: np.ndarray | 
     return np.einsum("nij,nj->ni", R, xyz.astype(np.float64)) + t
 
 
-def sweep_span_us(scan: LidarScan) -> tuple[int, int]:
+def sweep_span_us(scan: LidarSweep) -> tuple[int, int]:
     """First and last point time of a sweep (us)."""
     if len(scan.time_offset_us) == 0:
         return scan.stamp_us, scan.stamp_us

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from ross.errors import RossConfigError, RossDataError
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.taxonomy import check_rellis_ids
 
 
@@ -30,7 +30,7 @@ class PointLabeller(Protocol):
 class FileLabels:
     """The labels stored with each sweep (``.label`` files, a bag's ``label`` field)."""
 
-    def __call__(self, scan: LidarScan, where: str) -> np.ndarray:
+    def __call__(self, scan: LidarSweep, where: str) -> np.ndarray:
         if scan.labels is None:
             raise RossDataError(f"{where}: lidar sweep at {scan.stamp_us} us has no labels "
                                 "(lidar_labels=file needs .label files); use lidar_labels=model "
@@ -44,7 +44,7 @@ class ModelLabels:
     def __init__(self, labeller: PointLabeller) -> None:
         self.labeller = labeller
 
-    def __call__(self, scan: LidarScan, where: str) -> np.ndarray:
+    def __call__(self, scan: LidarSweep, where: str) -> np.ndarray:
         labels = np.asarray(self.labeller(scan.points))
         if labels.shape != (len(scan.points),):
             raise RossDataError(f"{where}: the lidar model returned labels of shape {labels.shape} "
@@ -53,7 +53,7 @@ class ModelLabels:
         return labels.astype(np.uint16, copy=False)
 
 
-def make_labeller(cfg: Mapping[str, Any]) -> Callable[[LidarScan, str], np.ndarray]:
+def make_labeller(cfg: Mapping[str, Any]) -> Callable[[LidarSweep, str], np.ndarray]:
     """The per-sweep label function of ``lidar_labels.kind`` (``file`` | ``model``)."""
     kind = str(cfg.get("kind", "file"))
     if kind == "file":

@@ -62,7 +62,7 @@ def poses_file_odometry(rec: Recording, cfg: Mapping[str, Any], *, raw_dir: Path
                 raise RossDataError(f"{tpath}: KITTI times file not found")
             t_us = np.round(np.loadtxt(tpath, ndmin=1, dtype=np.float64) * 1e6).astype(np.int64)
         else:
-            t_us = np.array([s.stamp_us for s in rec.lidar_scans()], dtype=np.int64)
+            t_us = np.array([s.stamp_us for s in rec.lidar_sweeps()], dtype=np.int64)
         if len(t_us) != len(poses):
             raise RossDataError(f"{path}: {len(poses)} KITTI poses but {len(t_us)} times")
     elif fmt == "tum":
@@ -104,7 +104,7 @@ def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Calla
     icp = KissICP(config)
     icp_nodeskew = None
     times, poses = [], []
-    for scan in rec.lidar_scans():
+    for scan in rec.lidar_sweeps():
         keep = scan.returns()
         xyz = scan.points[keep, :3].astype(np.float64)
         off = scan.time_offset_us[keep].astype(np.float64)

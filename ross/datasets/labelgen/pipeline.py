@@ -123,7 +123,7 @@ def _odometry(rec: Recording, cfg: Mapping[str, Any], stats: SequenceStats, repo
     """The lidar trajectory of the configured odometry; its errors against truth in ``stats``."""
     odo_cfg = cfg.get("odometry") or {"kind": "truth"}
     traj = estimate_trajectory(rec, odo_cfg, raw_dir=Path(cfg.get("raw_dir", ".")),
-                               progress=lambda: report("odometry", 1, rec.num_lidar_scans()))
+                               progress=lambda: report("odometry", 1, rec.num_lidar_sweeps()))
     truth = rec.truth_poses("lidar") if str(odo_cfg.get("kind")) != "truth" else None
     if truth is not None:
         try:
@@ -139,7 +139,7 @@ def _voxel_maps(rec: Recording, stages: _Stages, sweeps: LabelledSweeps, traj: T
     if stages.window_s is not None:
         return WindowMaps(sweeps(), float(stages.window_s), stages.voxel_m, stages.min_points)
     vote, stats.sweeps = accumulate_sequence(sweeps(), stages.voxel_m,
-                                             on_sweep=lambda: report("sweeps", 1, rec.num_lidar_scans()))
+                                             on_sweep=lambda: report("sweeps", 1, rec.num_lidar_sweeps()))
     t = stats.tick("accumulate", t)
     if stats.sweeps == 0:
         raise RossDataError(f"sequence {rec.name}: no lidar sweep lies within the odometry's time span "

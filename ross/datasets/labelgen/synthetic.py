@@ -16,7 +16,7 @@ import numpy as np
 
 from ross.geometry import from_xyz_rpy, invert, se2
 from ross.sensors.calib_yaml import Calib
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan, azimuth_to_encoder, grid_coordinates
 from ross.sensors.twin_folder import TwinFolderWriter
 
@@ -89,7 +89,7 @@ def _base_poses(t_us: np.ndarray, speed_mps: float, start_us: int) -> np.ndarray
 
 
 def _lidar_sweep(rng: np.random.Generator, s_us: int, speed_mps: float, start_us: int, boxes: tuple[Box, ...],
-                 points_per_sweep: int) -> LidarScan:
+                 points_per_sweep: int) -> LidarSweep:
     """One sweep: points on the ground disc (30 m) and the boxes' sides and tops, timed by azimuth."""
     cx = speed_mps * (s_us + LIDAR_PERIOD_US / 2 - start_us) / 1e6
     n_g = points_per_sweep // 2
@@ -118,7 +118,7 @@ def _lidar_sweep(rng: np.random.Generator, s_us: int, speed_mps: float, start_us
     T_lw = invert(_base_poses(s_us + off.astype(np.int64), speed_mps, start_us) @ T_BASE_LIDAR)
     local = np.einsum("nij,nj->ni", T_lw[:, :3, :3], world) + T_lw[:, :3, 3]
     points = np.column_stack([local, rng.random(len(local))]).astype(np.float32)
-    return LidarScan(stamp_us=s_us, points=points, time_offset_us=off, labels=lab.astype(np.uint16))
+    return LidarSweep(stamp_us=s_us, points=points, time_offset_us=off, labels=lab.astype(np.uint16))
 
 
 def _radar_scan(rng: np.random.Generator, t0_us: int, azimuths: int, bins: int) -> PolarScan:

@@ -16,7 +16,7 @@ def random_subset(n: int, max_points: int | None, rng: np.random.Generator) -> n
     return np.sort(rng.choice(n, size=int(max_points), replace=False))
 
 
-def collate_scans(samples: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def collate_sweeps(samples: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Batch of scans for a point model ``forward(points (N, 4), batch (N,)) -> (N, K)``.
 
     Returns ``points (ΣN, 4) float32``, ``labels (ΣN,) int64``, ``batch (ΣN,) int64`` (scan index

@@ -24,9 +24,9 @@ from torch.utils.data import DataLoader
 from ross.datasets.lidar.augment import PointAugment
 from ross.datasets.lidar.beams import BeamSubsample
 from ross.datasets.lidar.classes import class_set, representative_ids
-from ross.datasets.lidar.collate import collate_scans
+from ross.datasets.lidar.collate import collate_sweeps
 from ross.datasets.lidar.dataset import LidarSegDataset
-from ross.datasets.lidar.layouts import get_layout, split_scans
+from ross.datasets.lidar.layouts import get_layout, split_sweeps
 from ross.errors import RossConfigError, RossDataError
 
 SPLITS = ("train", "val", "test")
@@ -40,7 +40,7 @@ def _plain(node: Any) -> Any:
 class LidarDataModule(L.LightningDataModule):
     """Lightning data module over labelled LIDAR sweeps (see the module docstring for the keys).
 
-    Batches are :func:`~ross.datasets.lidar.collate.collate_scans` dicts: ``points (ΣN, 4)``,
+    Batches are :func:`~ross.datasets.lidar.collate.collate_sweeps` dicts: ``points (ΣN, 4)``,
     ``labels (ΣN,)``, ``batch (ΣN,)``. No test split -> test uses val.
     """
 
@@ -135,7 +135,7 @@ class LidarDataModule(L.LightningDataModule):
     def build_dataset(self, split: str) -> LidarSegDataset:
         """The dataset of ``split`` (augmented only for ``train``; val/test with ``eval_beams``)."""
         return LidarSegDataset(
-            split_scans(self.layout, self.root, self.split_spec(split)),
+            split_sweeps(self.layout, self.root, self.split_spec(split)),
             remap=self.remap,
             augment=self.augment if split == "train" else None,
             beams=self.beams if split == "train" else self.eval_beams,
@@ -165,7 +165,7 @@ class LidarDataModule(L.LightningDataModule):
             pin_memory=self.pin_memory,
             persistent_workers=self.num_workers > 0,
             drop_last=train and len(ds) >= self.batch_size,
-            collate_fn=collate_scans,
+            collate_fn=collate_sweeps,
             generator=torch.Generator().manual_seed(self.seed + SPLITS.index(split)),
         )
 

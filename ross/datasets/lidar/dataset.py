@@ -29,16 +29,16 @@ from torch.utils.data import Dataset
 from ross.datasets.lidar.augment import PointAugment
 from ross.datasets.lidar.beams import BeamSubsample
 from ross.datasets.lidar.collate import random_subset
-from ross.datasets.lidar.layouts import ScanFile
+from ross.datasets.lidar.layouts import SweepFile
 from ross.errors import RossConfigError, RossDataError
 from ross.sensors.lidar import read_bin, read_label
 from ross.taxonomy import IGNORE_INDEX, RELLIS_IDS
 
 
-def check_scan_file(scan: ScanFile) -> int:
+def check_sweep_file(scan: SweepFile) -> int:
     """Number of points of ``scan``, from file sizes; RossDataError naming the file if a pair is broken."""
     if not scan.points.is_file():
-        raise RossDataError(f"{scan.points}: lidar scan file not found")
+        raise RossDataError(f"{scan.points}: lidar sweep file not found")
     size = scan.points.stat().st_size
     if size % 16:
         raise RossDataError(f"{scan.points}: size {size} bytes is not a multiple of 16 (float32 x, y, z, intensity)")
@@ -50,7 +50,7 @@ def check_scan_file(scan: ScanFile) -> int:
     return n_points
 
 
-def read_scan(scan: ScanFile, known_ids: Collection[int] | None = RELLIS_IDS) -> tuple[np.ndarray, np.ndarray]:
+def read_sweep(scan: SweepFile, known_ids: Collection[int] | None = RELLIS_IDS) -> tuple[np.ndarray, np.ndarray]:
     """``points (N, 4) float32`` and ``ids (N,) uint16`` of ``scan``; ids outside ``known_ids`` are an error."""
     points = read_bin(scan.points)
     ids = read_label(scan.labels, num_points=len(points))
@@ -66,7 +66,7 @@ class LidarSegDataset(Dataset):
     """Every sweep of ``scans`` as a segmentation sample (see the module docstring).
 
     Args:
-        scans: the sweeps (``ross.datasets.lidar.layouts.split_scans``).
+        scans: the sweeps (``ross.datasets.lidar.layouts.split_sweeps``).
         remap: ``(L,)`` RELLIS id -> training id table, 255 ignored (``class_set``); ids >= L are ignored.
         augment: :class:`PointAugment` (training) or None.
         beams: :class:`BeamSubsample` or None (all beams).
@@ -78,7 +78,7 @@ class LidarSegDataset(Dataset):
 
     def __init__(
         self,
-        scans: Sequence[ScanFile],
+        scans: Sequence[SweepFile],
         *,
         remap: np.ndarray,
         augment: PointAugment | None = None,
@@ -96,7 +96,7 @@ class LidarSegDataset(Dataset):
         if max_points is not None and int(max_points) < 1:
             raise RossConfigError(f"max_points={max_points!r}; expected a positive integer or null")
         self.scans = list(scans)
-        self.num_points = np.array([check_scan_file(s) for s in self.scans], dtype=np.int64)
+        self.num_points = np.array([check_sweep_file(s) for s in self.scans], dtype=np.int64)
         self.remap = np.append(remap.astype(np.int64), IGNORE_INDEX)  # last entry: ids beyond the table
         self.augment = augment
         self.beams = beams
@@ -121,7 +121,7 @@ class LidarSegDataset(Dataset):
     def __len__(self) -> int:
         return len(self.scans)
 
-    def keep_mask(self, points: np.ndarray, scan: ScanFile) -> np.ndarray:
+    def keep_mask(self, points: np.ndarray, scan: SweepFile) -> np.ndarray:
         """``(N,) bool``: points kept by the beam subsampling and the no-return filter."""
         keep = np.ones(len(points), dtype=bool)
         if self.beams is not None:
@@ -135,7 +135,7 @@ class LidarSegDataset(Dataset):
         filters (no cap, no augmentation): the split's label statistics."""
         counts = np.zeros(256, np.int64)
         for scan in self.scans:
-            points, ids = read_scan(scan, self.known_ids)
+            points, ids = read_sweep(scan, self.known_ids)
             counts += np.bincount(ids[self.keep_mask(points, scan)], minlength=256)[:256]
         return counts
 
@@ -144,7 +144,7 @@ class LidarSegDataset(Dataset):
             raise IndexError(f"sample {i} out of range for {len(self)} samples")
         i = i % len(self)
         scan = self.scans[i]
-        points, ids = read_scan(scan, self.known_ids)
+        points, ids = read_sweep(scan, self.known_ids)
         keep = self.keep_mask(points, scan)
         points, ids = points[keep], ids[keep]
         rng = self.rng() if self.augment is not None else np.random.default_rng(i)

@@ -29,7 +29,7 @@ from ross.sensors.twin_folder import META
 
 
 @dataclass(frozen=True)
-class ScanFile:
+class SweepFile:
     """One labelled sweep: its ``.bin`` and ``.label`` paths, sequence name, and beam geometry if known."""
 
     points: Path
@@ -64,14 +64,14 @@ class FolderLayout:
         """The ``.label`` file of a ``.bin`` sweep (same stem, in ``labels_dir``)."""
         return points.parent.parent / self.labels_dir / f"{points.stem}.label"
 
-    def scans(self, root: Path, name: str) -> list[ScanFile]:
+    def sweeps(self, root: Path, name: str) -> list[SweepFile]:
         """Every sweep of sequence ``name``, sorted by file name; a missing folder is an error."""
         seq_dir = self.sequence_dir(root, name)
         folder = seq_dir / self.points_dir
         if not folder.is_dir():
             raise RossDataError(f"{folder}: LIDAR folder of sequence {name!r} not found")
         sensor = self.sensor(seq_dir)
-        return [ScanFile(p, self.label_path(p), name, sensor) for p in sorted(folder.glob("*.bin"))]
+        return [SweepFile(p, self.label_path(p), name, sensor) for p in sorted(folder.glob("*.bin"))]
 
     def default_splits(self, root: Path) -> dict[str, str | list[str]]:
         """List file or sequence names per split when the config gives none (the layout's list files)."""
@@ -134,11 +134,11 @@ def get_layout(name: str) -> FolderLayout:
         raise RossConfigError(f"unknown lidar layout {name!r}; known: {', '.join(LAYOUTS)}") from None
 
 
-def read_list_file(layout: FolderLayout, root: Path, path: Path) -> list[ScanFile]:
+def read_list_file(layout: FolderLayout, root: Path, path: Path) -> list[SweepFile]:
     """Scans of a list file: lines ``<bin> [<label>]``, relative to ``root`` (blank and ``#`` lines skipped)."""
     if not path.is_file():
         raise RossDataError(f"{path}: split list file not found")
-    out: list[ScanFile] = []
+    out: list[SweepFile] = []
     sensors: dict[Path, BeamSpec | None] = {}
     for no, line in enumerate(path.read_text().splitlines(), 1):
         cols = line.split("#", 1)[0].split()
@@ -151,11 +151,11 @@ def read_list_file(layout: FolderLayout, root: Path, path: Path) -> list[ScanFil
         seq_dir = points.parent.parent
         if seq_dir not in sensors:
             sensors[seq_dir] = layout.sensor(seq_dir)
-        out.append(ScanFile(points, labels, seq_dir.name, sensors[seq_dir]))
+        out.append(SweepFile(points, labels, seq_dir.name, sensors[seq_dir]))
     return out
 
 
-def split_scans(layout: FolderLayout, root: str | Path, spec: str | Sequence[str]) -> list[ScanFile]:
+def split_sweeps(layout: FolderLayout, root: str | Path, spec: str | Sequence[str]) -> list[SweepFile]:
     """Scans of one split: ``spec`` is a list file name (str, relative to ``root``) or sequence names."""
     root = Path(root)
     if not root.is_dir():
@@ -165,7 +165,7 @@ def split_scans(layout: FolderLayout, root: str | Path, spec: str | Sequence[str
         scans = read_list_file(layout, root, path)
         where = str(path)
     else:
-        scans = [s for name in spec for s in layout.scans(root, str(name))]
+        scans = [s for name in spec for s in layout.sweeps(root, str(name))]
         where = f"{root}: sequences {list(spec)}"
     if not scans:
         raise RossDataError(f"{where}: no LIDAR scans")

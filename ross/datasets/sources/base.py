@@ -2,7 +2,7 @@
 
 A :class:`Source` lists the sequences of a raw folder and opens each as a :class:`Recording`,
 which yields :class:`~ross.sensors.navtech.PolarScan` radar scans and
-:class:`~ross.sensors.lidar.LidarScan` sweeps in time order, with the nominal calibration
+:class:`~ross.sensors.lidar.LidarSweep` sweeps in time order, with the nominal calibration
 (``calib.T_radar_lidar``) and, when the source has it, truth (poses, per-scan radar labels).
 A new source is one small module of this package: a :class:`Source` subclass implementing
 :meth:`Source.sequences` and :meth:`Source.open`, with its typed :attr:`Source.Options`, registered
@@ -24,7 +24,7 @@ from ross.errors import RossDataError
 from ross.fileio import read_yaml
 from ross.options import from_mapping
 from ross.sensors.calib_yaml import Calib
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
 
 #: keys of the ``source`` config node that every source has and label generation reads
@@ -51,15 +51,15 @@ class Recording(ABC):
         """Radar scans (revolutions) in time order, each with per-azimuth times."""
 
     @abstractmethod
-    def lidar_scans(self) -> Iterator[LidarScan]:
+    def lidar_sweeps(self) -> Iterator[LidarSweep]:
         """LIDAR sweeps in time order (``stamp_us`` = sweep start, offsets >= 0)."""
 
     def num_radar_scans(self) -> int | None:
         """How many radar scans :meth:`radar_scans` yields, when known cheaply (progress bars)."""
         return None
 
-    def num_lidar_scans(self) -> int | None:
-        """How many sweeps :meth:`lidar_scans` yields, when known cheaply."""
+    def num_lidar_sweeps(self) -> int | None:
+        """How many sweeps :meth:`lidar_sweeps` yields, when known cheaply."""
         return None
 
     def truth_poses(self, sensor: str) -> tuple[np.ndarray, np.ndarray] | None:

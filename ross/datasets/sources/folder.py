@@ -1,4 +1,4 @@
-"""Folders of real-format files: Oxford/Boreas radar PNGs, RELLIS-3D/SemanticKITTI lidar scans.
+"""Folders of real-format files: Oxford/Boreas radar PNGs, RELLIS-3D/SemanticKITTI lidar sweeps.
 
 ```
 <raw_dir>/<sequence>/
@@ -30,12 +30,12 @@ from ross.errors import RossConfigError, RossDataError
 from ross.fileio import list_stamps
 from ross.sensors import lidar as lidar_io
 from ross.sensors.calib_yaml import read_calib
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import DEFAULT_ENCODER_SIZE, PolarScan, read_polar_png
 
 
 class FolderRecording(Recording):
-    """One sequence folder of radar PNGs, lidar scans and label files."""
+    """One sequence folder of radar PNGs, lidar sweeps and label files."""
 
     def __init__(self, path: Path, time_from_azimuth: str | None = None, lidar_period_us: int = 100_000,
                  calib: str | Path | None = None) -> None:
@@ -58,7 +58,7 @@ class FolderRecording(Recording):
             yield read_polar_png(self.path / "radar" / f"{s}.png", resolution_m=res, range_offset_m=offset,
                                  encoder_size=DEFAULT_ENCODER_SIZE if enc is None else enc)
 
-    def lidar_scans(self) -> Iterator[LidarScan]:
+    def lidar_sweeps(self) -> Iterator[LidarSweep]:
         for s in self.lidar_stamps:
             points = lidar_io.read_bin(self.path / "lidar" / f"{s}.bin")
             tpath = self.path / "lidar" / f"{s}.time.npy"
@@ -75,12 +75,12 @@ class FolderRecording(Recording):
             labels = None
             if self.label_dir is not None and (self.label_dir / f"{s}.label").is_file():
                 labels = lidar_io.read_label(self.label_dir / f"{s}.label", num_points=len(points))
-            yield LidarScan(stamp_us=int(s), points=points, time_offset_us=offsets, labels=labels)
+            yield LidarSweep(stamp_us=int(s), points=points, time_offset_us=offsets, labels=labels)
 
     def num_radar_scans(self) -> int:
         return len(self.radar_stamps)
 
-    def num_lidar_scans(self) -> int:
+    def num_lidar_sweeps(self) -> int:
         return len(self.lidar_stamps)
 
     def fingerprint(self) -> str:

@@ -15,7 +15,7 @@ from ross.datasets.sources import register_source
 from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossDataError
 from ross.sensors.bag_types import BagTopics
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
 
 
@@ -37,8 +37,8 @@ class BagRecording(Recording):
     def radar_scans(self) -> Iterator[PolarScan]:
         return self.bag.radar_scans()
 
-    def lidar_scans(self) -> Iterator[LidarScan]:
-        return self.bag.lidar_scans()
+    def lidar_sweeps(self) -> Iterator[LidarSweep]:
+        return self.bag.lidar_sweeps()
 
     def fingerprint(self) -> str:
         files = [p for p in self.path.iterdir() if p.is_file()] if self.path.is_dir() else [self.path]

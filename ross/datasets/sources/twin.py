@@ -10,7 +10,7 @@ import numpy as np
 from ross.datasets.sources import register_source
 from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossDataError
-from ross.sensors.lidar import LidarScan
+from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
 from ross.sensors.twin_folder import META, TwinFolder
 
@@ -28,14 +28,14 @@ class TwinRecording(Recording):
         for stamp in self.folder.radar_stamps_us:
             yield self.folder.read_radar(int(stamp))
 
-    def lidar_scans(self) -> Iterator[LidarScan]:
+    def lidar_sweeps(self) -> Iterator[LidarSweep]:
         for stamp in self.folder.lidar_stamps_us:
             yield self.folder.read_lidar(int(stamp))
 
     def num_radar_scans(self) -> int:
         return len(self.folder.radar_stamps_us)
 
-    def num_lidar_scans(self) -> int:
+    def num_lidar_sweeps(self) -> int:
         return len(self.folder.lidar_stamps_us)
 
     def truth_poses(self, sensor: str) -> tuple[np.ndarray, np.ndarray] | None:
