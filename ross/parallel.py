@@ -28,6 +28,7 @@ from functools import partial
 from typing import Any, Literal, TypeVar
 
 from ross.errors import RossError
+from ross.progress import ProgressBars
 
 R = TypeVar("R")
 #: ``report(bar, advance, total)``: advance the progress bar named ``bar`` (total: None = unknown)
@@ -163,28 +164,14 @@ class _Sink:
 
     def __init__(self, progress: bool | Report) -> None:
         self.user = progress if callable(progress) else None
-        self.show = progress is True
-        self.bars: Any = None
-        self.tasks: dict[str, Any] = {}
+        self.bars = ProgressBars(show=progress is True)
 
     def __enter__(self) -> Report:
         if self.user is not None:
             return self.user
-        if not self.show:
+        if not self.bars.show:
             return _silent
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-        self.bars = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                             TimeElapsedColumn(), transient=False)
-        self.bars.start()
-        return self.update
-
-    def update(self, bar: str, advance: int, total: int | None) -> None:
-        """Advance the bar named ``bar`` by ``advance`` (created on its first message)."""
-        if bar not in self.tasks:
-            self.tasks[bar] = self.bars.add_task(bar, total=total)
-        self.bars.update(self.tasks[bar], advance=advance, total=total)
+        return self.bars.__enter__().advance
 
     def __exit__(self, *exc: Any) -> None:
-        if self.bars is not None:
-            self.bars.stop()
+        self.bars.__exit__(*exc)

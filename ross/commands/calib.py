@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ross.progress import ProgressBars
+
 
 def summary(res, seq_name: str, out: Path, truth=None) -> str:
     """One screen: stops, targets, the estimate against the nominal, residuals, notes."""
@@ -49,37 +51,10 @@ def main(argv: list[str] | None = None) -> int:
 
     cfg = compose_command("calib", argv, "ross calib raw_dir=DIR out=FILE [key=value ...]")
     raw_dir, out = Path(str(cfg.raw_dir)), Path(str(cfg.out))
-    with _Bar(bool(cfg.progress)) as bar:
-        seq, res, wrote = calibrate_to_file(raw_dir, out, cfg, progress=bar.update)
+    with ProgressBars(bool(cfg.progress), transient=True) as bars:
+        seq, res, wrote = calibrate_to_file(raw_dir, out, cfg, progress=bars.set)
     print(summary(res, seq.name, " and ".join(wrote), seq.truth_calib.T_radar_lidar if seq.truth_calib else None))
     return 0
-
-
-class _Bar:
-    """A rich progress bar per stage (none when ``show`` is false)."""
-
-    def __init__(self, show: bool) -> None:
-        self.show, self.progress, self.tasks = show, None, {}
-
-    def __enter__(self) -> "_Bar":
-        if self.show:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-            self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                     TimeElapsedColumn(), transient=True)
-            self.progress.__enter__()
-        return self
-
-    def update(self, stage: str, done: int, total: int) -> None:
-        if self.progress is None:
-            return
-        if stage not in self.tasks:
-            self.tasks[stage] = self.progress.add_task(stage, total=total)
-        self.progress.update(self.tasks[stage], completed=done, total=total)
-
-    def __exit__(self, *exc) -> None:
-        if self.progress is not None:
-            self.progress.__exit__(*exc)
 
 
 if __name__ == "__main__":

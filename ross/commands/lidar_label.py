@@ -78,11 +78,12 @@ def main(argv: list[str] | None = None) -> int:
         raise RossConfigError(f"ross lidar-label {' '.join(argv)}: {e} ({USAGE})") from None
     check_subdir(out_subdir)
     find_sweeps(raw_dir)  # a bad raw_dir fails before the checkpoint is loaded
-    from ross.models.lidar_inference import _rich_progress, load_point_labeller
+    from ross.models.lidar_inference import load_point_labeller
+    from ross.progress import bar_callback
 
     threads = None if cfg.get("threads") is None else int(cfg.threads)
     labeller = load_point_labeller(ckpt, batch_size=batch_size, device=str(cfg.device), threads=threads)
-    bar = _rich_progress("lidar-label sweeps") if bool(cfg.progress) else None
+    bar = bar_callback("lidar-label sweeps") if bool(cfg.progress) else None
     written = label_recording(raw_dir, labeller, out_subdir, batch_size, progress=bar)
     seqs = sorted({p.parent.parent.name for p in written})
     print(f"ross lidar-label: wrote {len(written)} .label files into <sequence>/{out_subdir}/ "

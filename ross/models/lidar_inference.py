@@ -25,6 +25,7 @@ import numpy as np
 import torch
 
 from ross.errors import RossConfigError
+from ross.progress import bar_callback
 from ross.models.segmentation import load_net_checkpoint, read_checkpoint
 from ross.taxonomy import RELLIS_IDS
 from ross.utils.instantiate import instantiate
@@ -119,25 +120,6 @@ def checkpoint_metadata(path: str | Path, ckpt: Any) -> dict[str, Any]:
             "intensity_scale": float(hp.get("intensity_scale", 1.0))}
 
 
-def _rich_progress(label: str) -> Progress:
-    """A ``(done, total)`` callback drawing a rich progress bar (closed when done == total)."""
-    from rich.progress import Progress as RichProgress
-
-    bar = RichProgress(transient=True)
-    state: dict[str, Any] = {}
-
-    def update(done: int, total: int) -> None:
-        if "task" not in state:
-            bar.start()
-            state["task"] = bar.add_task(label, total=total)
-        bar.update(state["task"], completed=done, total=total)
-        if done >= total:
-            bar.stop()
-            state.clear()
-
-    return update
-
-
 def load_point_labeller(ckpt: str | Path | None, *, batch_size: int = 1, device: str = "cpu",
                         progress: bool | Progress = False, threads: int | None = None,
                         beyond_grid: str = "void") -> CheckpointLabeller:
@@ -163,6 +145,6 @@ def load_point_labeller(ckpt: str | Path | None, *, batch_size: int = 1, device:
     load_net_checkpoint(net, path, obj)
     if device.startswith("cuda") and not torch.cuda.is_available():
         raise RossConfigError(f"lidar labeller device={device!r}, but no CUDA device is available")
-    callback = _rich_progress("lidar sweeps") if progress is True else (progress or None)
+    callback = bar_callback("lidar sweeps") if progress is True else (progress or None)
     return CheckpointLabeller(net, meta["rellis_ids"], intensity_scale=meta["intensity_scale"],
                               batch_size=batch_size, device=device, progress=callback, beyond_grid=beyond_grid)
