@@ -51,14 +51,14 @@ def twin_raw(preset: str, raw: str | None, workdir: Path) -> Path:
 
 def bench_pipeline(raw: Path, workdir: Path, repeats: int = 3, grid: tuple[int, float] | None = None) -> dict:
     from ross.datasets.labelgen.config import compose_labels
-    from ross.datasets.labelgen.dataset import _source
+    from ross.datasets.labelgen.runner import open_source
     from ross.datasets.labelgen.pipeline import process_sequence
 
     overrides = [f"raw_dir={raw}", f"out_dir={workdir / 'h5'}", "workers=1", "progress=false"]
     if grid is not None:  # else the source's truth grid
         overrides += [f"grid.size_px={grid[0]}", f"grid.resolution_m={grid[1]}"]
     cfg = compose_labels(overrides)
-    source = _source(cfg)
+    source = open_source(cfg)
     name = source.sequences()[0]
     # warm the numba caches on a first run, then time `repeats` runs: the best is the figure
     # (least disturbed by a shared machine), the median is printed beside it

@@ -135,7 +135,7 @@ def test_missing_root_and_missing_sequence_are_data_errors(tmp_path: Path, root:
 
 
 def test_generate_without_label_generation_is_a_config_error(root: Path, monkeypatch) -> None:
-    for name in ("ross.datasets.labelgen", "ross.datasets.labelgen.dataset"):  # no ensure_dataset anywhere
+    for name in ("ross.datasets.labelgen", "ross.datasets.labelgen.prepare"):  # no ensure_dataset anywhere
         monkeypatch.setitem(sys.modules, name, types.ModuleType(name))
     with pytest.raises(RossConfigError, match="label generation is unavailable"):
         make_dm(root, generate={"source": "twin"}).prepare_data()

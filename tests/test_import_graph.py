@@ -95,7 +95,7 @@ def test_find_cycle_sees_a_cycle_and_a_dag() -> None:
 def test_graph_sees_deferred_and_relative_imports() -> None:
     graph = import_graph()
     assert "ross.sim.config" in graph["ross.sim.preview"]
-    assert "ross.sim" in graph["ross.datasets.labelgen.dataset"]  # `from ross.sim import generate`, in a function
+    assert "ross.sim" in graph["ross.datasets.labelgen.prepare"]  # `from ross.sim import generate`, in a function
     assert len(graph) > 50
 
 

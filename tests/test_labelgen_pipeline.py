@@ -17,7 +17,7 @@ from ross.datasets.h5format import validate_sequence_file
 from ross.datasets.labelgen import ensure_dataset
 from ross.datasets.labelgen import pipeline as P
 from ross.datasets.labelgen.config import compose_labels
-from ross.datasets.labelgen.dataset import generate_labels
+from ross.datasets.labelgen.runner import generate_labels
 from ross.datasets.labelgen.fidelity import gate_failures, write_report
 from ross.datasets.labelgen.write import config_hash
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence

@@ -13,7 +13,7 @@ import h5py
 import pytest
 
 from ross.datasets.h5format import validate_sequence_file
-from ross.datasets.labelgen.dataset import ensure_dataset_resolved
+from ross.datasets.labelgen.prepare import prepare_labels
 from ross.datasets.labelgen.fidelity import gate_failures
 from labelgen_fixtures import labels_config as _cfg
 
@@ -36,7 +36,7 @@ def twin_root(tmp_path_factory, twin_quick):
 
 
 def _run(root, preset, name, **extra):
-    out, summary = ensure_dataset_resolved(_cfg(root / preset / "raw", root / preset / name, workers=2,
+    out, summary = prepare_labels(_cfg(root / preset / "raw", root / preset / name, workers=2,
                                                 sim={"preset": preset, "seed": 0}, **extra))
     return out, summary, json.loads((out / "labels_report.json").read_text())
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from ross.datasets.labelgen import projection as P
-from ross.datasets.labelgen.dataset import generate_labels
+from ross.datasets.labelgen.runner import generate_labels
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.taxonomy import NAME_TO_ID
 from labelgen_fixtures import labels_config as _cfg

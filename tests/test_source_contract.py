@@ -25,7 +25,7 @@ import yaml
 
 from ross.config import CONF_DIR
 from ross.datasets.h5format import validate_sequence_file
-from ross.datasets.labelgen.dataset import generate_labels
+from ross.datasets.labelgen.runner import generate_labels
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.datasets.sources import available_sources, make_source, source_class
 from ross.datasets.sources.base import COMMON_KEYS, Recording, Source

@@ -35,10 +35,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"usage: {usage()}\n\n{__doc__}")
         return 0
     cfg = compose_labels(argv)
-    from ross.datasets.labelgen.dataset import ensure_dataset_resolved
+    from ross.datasets.labelgen.prepare import prepare_labels
     from ross.datasets.labelgen.fidelity import summary_line
 
-    out_dir, summary = ensure_dataset_resolved(cfg)
+    out_dir, summary = prepare_labels(cfg)
     report = Path(out_dir) / "labels_report.json"
     print(f"ross labels: {out_dir}: built {len(summary['built'])}, fresh {len(summary['skipped_fresh'])}")
     if report.is_file():

@@ -13,9 +13,9 @@ from typing import Any
 def ensure_dataset(cfg: Any):  # noqa: ANN201 - returns pathlib.Path
     """Make sure the HDF5 folder of ``cfg`` (a data config's ``generate`` node) is complete and fresh.
 
-    See :func:`ross.datasets.labelgen.dataset.ensure_dataset`.
+    See :func:`ross.datasets.labelgen.prepare.ensure_dataset`.
     """
-    from ross.datasets.labelgen.dataset import ensure_dataset as _ensure
+    from ross.datasets.labelgen.prepare import ensure_dataset as _ensure
 
     return _ensure(cfg)
 

@@ -1,11 +1,10 @@
-"""The HDF5 training folder: one fresh ``<sequence>.h5`` per sequence plus ``splits.yaml``.
+"""The runner: every sequence of a recording into one fresh ``<sequence>.h5`` plus ``splits.yaml``.
 
 :func:`generate_labels` builds what is missing or stale (the config hash in each file's
 ``attrs["config"]``), skips fresh files, runs sequences in parallel processes with rich
 progress bars (:func:`ross.parallel.run_jobs`), and holds a lock on the output folder so two
 runs never build the same files.
-:func:`ensure_dataset` is the data module's ``prepare_data`` hook: it first makes the twin's
-raw recording when the source is the twin and the raw folder is missing or incomplete.
+What comes before it (the twin's recording, its calibration) is :mod:`ross.datasets.labelgen.prepare`.
 """
 
 from __future__ import annotations
@@ -20,19 +19,19 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from ross.datasets.h5format import validate_sequence_file
-from ross.datasets.labelgen.config import require_complete
 from ross.datasets.labelgen.pipeline import SequenceStats, process_sequence
 from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
 from ross.errors import RossConfigError, RossDataError
-from ross.fileio import read_yaml, write_yaml
+from ross.fileio import write_yaml
 from ross.parallel import Report, run_jobs
 
 LOCK_NAME = ".labels.lock"
 
 
-def _source(cfg: Mapping[str, Any]) -> Source:
+def open_source(cfg: Mapping[str, Any]) -> Source:
+    """The recording source of a labels config (``source.kind`` over ``raw_dir``)."""
     src = dict(cfg.get("source") or {})
     kind = str(src.pop("kind", "twin"))
     src.pop("extrinsics", None)
@@ -71,7 +70,7 @@ def folder_lock(folder: Path) -> Iterator[None]:
 
 def _run_one(cfg: dict[str, Any], name: str, out_path: str, *, progress: Report) -> dict[str, Any]:
     """A job of :func:`ross.parallel.run_jobs`: one sequence, a bar ``<name> <stage>`` per stage."""
-    source = _source(cfg)
+    source = open_source(cfg)
     rec = source.open(name)
 
     def report(stage: str, n: int, total: int | None) -> None:
@@ -93,7 +92,7 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
     if not cfg.get("out_dir"):
         raise RossConfigError("out_dir is not set: ross labels raw_dir=DIR out_dir=DIR")
     out_dir = Path(cfg["out_dir"])
-    source = _source(cfg)
+    source = open_source(cfg)
     names = source.sequences()
     if cfg.get("sequences"):
         wanted = [str(s) for s in cfg["sequences"]]
@@ -144,47 +143,4 @@ def _write_splits(out_dir: Path, source: Source, names: list[str], cfg: Mapping[
     write_yaml(out_dir / "splits.yaml", splits)
 
 
-def raw_is_complete(raw_dir: Path) -> bool:
-    """True when a twin raw folder holds ``splits.yaml`` and every sequence it names is complete."""
-    splits = raw_dir / "splits.yaml"
-    if not splits.is_file():
-        return False
-    data = read_yaml(splits) or {}
-    names = [s for v in data.values() for s in (v or [])]
-    return bool(names) and all((raw_dir / s / "meta.yaml").is_file() for s in names)
-
-
-def ensure_dataset(cfg: Mapping[str, Any]) -> Path:
-    """Make sure ``out_dir`` holds a fresh ``<sequence>.h5`` per sequence and ``splits.yaml``.
-
-    ``cfg`` is the data config's ``generate`` node: a composed ``conf/labels/labels.yaml``
-    (:mod:`ross.datasets.labelgen.config`; ``sim: {preset, seed, overrides}`` for the twin). When the source is the twin
-    and ``raw_dir`` is missing or incomplete, ``ross.sim.generate`` makes it first; with
-    ``source.extrinsics=calibrated`` the rig's calibration session is made and calibrated too
-    (:mod:`ross.calib.twin_session`). Returns ``out_dir``.
-    """
-    out_dir, _ = ensure_dataset_resolved(require_complete(cfg))
-    return out_dir
-
-
-def ensure_dataset_resolved(full: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
-    """:func:`ensure_dataset` of a complete (resolved) labels config; also returns the run summary."""
-    raw_dir = Path(full["raw_dir"]) if full.get("raw_dir") else None
-    if raw_dir is None:
-        raise RossConfigError("raw_dir is not set (ross labels raw_dir=DIR, or data.generate.raw_dir)")
-    sim = full.get("sim") or {}
-    twin = str((full.get("source") or {}).get("kind")) == "twin"
-    if twin and sim.get("preset") is not None and not raw_is_complete(raw_dir):
-        from ross.sim import generate
-
-        generate(raw_dir, preset=str(sim["preset"]), seed=int(sim.get("seed", 0)),
-                 overrides=tuple(sim.get("overrides") or ()))
-    src = dict(full.get("source") or {})
-    if twin and src.get("extrinsics") == "calibrated":
-        from ross.calib.twin_session import twin_calibration
-
-        full = dict(full, source=dict(src, extrinsics=str(twin_calibration(raw_dir, sim))))
-    return generate_labels(full)
-
-
-__all__ = ["ensure_dataset", "generate_labels", "is_fresh", "raw_is_complete", "SequenceStats"]
+__all__ = ["generate_labels", "is_fresh", "open_source", "SequenceStats"]
