@@ -73,47 +73,15 @@ def assemble_scans(messages: Iterable[Any], *, where: str, resolution_m: float |
     data: list[np.ndarray] = []
     gap = False
     prev_counter: int | None = None
-
-    def finish() -> PolarScan | None:
-        if not enc:
-            return None
-        e = np.asarray(enc, dtype=np.int64)
-        size = encoder_size or DEFAULT_ENCODER_SIZE
-        reason = ""
-        if azimuths is not None and len(e) != azimuths:
-            reason = f"{len(e)} azimuths, calib says {azimuths}"
-        elif azimuths is None:
-            step = float(np.median(np.diff(e))) if len(e) > 1 else float(size)
-            if gap:
-                reason = "sweep counter gap (dropped azimuths)"
-            elif e[0] > 1.5 * step or e[-1] < size - 1 - 1.5 * step:
-                reason = f"partial revolution (encoder {e[0]}..{e[-1]} of {size})"
-        if reason:
-            skipped.append((int(times[0]), len(e), reason))
-            return None
-        lengths = {len(d) for d in data}
-        if len(lengths) != 1:
-            raise RossDataError(f"{where}: radar revolution at {times[0]} us has azimuths with "
-                                f"different bin counts {sorted(lengths)}")
-        power = np.stack(data)
-        res = resolution_m
-        if res is None and power.dtype == np.uint8:
-            res = KNOWN_RESOLUTIONS_M.get(power.shape[1])
-        if res is None:
-            raise RossDataError(f"{where}: radar bin size unknown: no calib.yaml with radar.resolution_m "
-                                "found beside the bag; pass calib= or resolution_m=")
-        return PolarScan(power=power, azimuth_rad=encoder_to_azimuth(e, size),
-                         azimuth_time_us=np.asarray(times, dtype=np.int64), resolution_m=float(res),
-                         range_offset_m=range_offset_m, encoder=e, encoder_size=size,
-                         valid=np.ones(len(e), dtype=bool))
-
     for msg in messages:
         a = int(msg.azimuth)
         if encoder_size is None:
             angle = float(getattr(msg, "angle", 0.0) or 0.0)
             encoder_size = int(round(a * 360.0 / angle)) if a > 0 and angle > 0 else None
         if enc and a < enc[-1]:  # encoder wrap: a new revolution starts
-            scan = finish()
+            scan = _revolution(enc, times, data, gap, where=where, resolution_m=resolution_m,
+                               range_offset_m=range_offset_m, encoder_size=encoder_size, azimuths=azimuths,
+                               skipped=skipped)
             if scan is not None:
                 yield scan
             enc, times, data, gap = [], [], [], False
@@ -122,13 +90,55 @@ def assemble_scans(messages: Iterable[Any], *, where: str, resolution_m: float |
             if prev_counter is not None and enc and (int(counter) - prev_counter) & 0xFFFF != 1:
                 gap = True
             prev_counter = int(counter)
-        if hasattr(msg, "ntp_seconds"):
-            t_us = int(msg.ntp_seconds) * 1_000_000 + int(msg.ntp_split_seconds) // 1000
-        else:
-            t_us = stamp_ns(msg.header) // 1000
         enc.append(a)
-        times.append(t_us)
+        times.append(_message_time_us(msg))
         data.append(np.asarray(msg.data))
-    scan = finish()
+    scan = _revolution(enc, times, data, gap, where=where, resolution_m=resolution_m, range_offset_m=range_offset_m,
+                       encoder_size=encoder_size, azimuths=azimuths, skipped=skipped)
     if scan is not None:
         yield scan
+
+
+def _message_time_us(msg: Any) -> int:
+    """An azimuth message's time (us): the Navtech NTP fields when present, else the header stamp."""
+    if hasattr(msg, "ntp_seconds"):
+        return int(msg.ntp_seconds) * 1_000_000 + int(msg.ntp_split_seconds) // 1000
+    return stamp_ns(msg.header) // 1000
+
+
+def _revolution(enc: list[int], times: list[int], data: list[np.ndarray], gap: bool, *, where: str,
+                resolution_m: float | None, range_offset_m: float, encoder_size: int | None, azimuths: int | None,
+                skipped: list[tuple[int, int, str]]) -> PolarScan | None:
+    """The scan of one revolution's azimuths, or None (and a line in ``skipped``) when it is
+    incomplete: see :func:`assemble_scans`."""
+    if not enc:
+        return None
+    e = np.asarray(enc, dtype=np.int64)
+    size = encoder_size or DEFAULT_ENCODER_SIZE
+    reason = ""
+    if azimuths is not None and len(e) != azimuths:
+        reason = f"{len(e)} azimuths, calib says {azimuths}"
+    elif azimuths is None:
+        step = float(np.median(np.diff(e))) if len(e) > 1 else float(size)
+        if gap:
+            reason = "sweep counter gap (dropped azimuths)"
+        elif e[0] > 1.5 * step or e[-1] < size - 1 - 1.5 * step:
+            reason = f"partial revolution (encoder {e[0]}..{e[-1]} of {size})"
+    if reason:
+        skipped.append((int(times[0]), len(e), reason))
+        return None
+    lengths = {len(d) for d in data}
+    if len(lengths) != 1:
+        raise RossDataError(f"{where}: radar revolution at {times[0]} us has azimuths with "
+                            f"different bin counts {sorted(lengths)}")
+    power = np.stack(data)
+    res = resolution_m
+    if res is None and power.dtype == np.uint8:
+        res = KNOWN_RESOLUTIONS_M.get(power.shape[1])
+    if res is None:
+        raise RossDataError(f"{where}: radar bin size unknown: no calib.yaml with radar.resolution_m "
+                            "found beside the bag; pass calib= or resolution_m=")
+    return PolarScan(power=power, azimuth_rad=encoder_to_azimuth(e, size),
+                     azimuth_time_us=np.asarray(times, dtype=np.int64), resolution_m=float(res),
+                     range_offset_m=range_offset_m, encoder=e, encoder_size=size,
+                     valid=np.ones(len(e), dtype=bool))
