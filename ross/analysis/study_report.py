@@ -615,10 +615,16 @@ class ReadmeContext:
 
 def render_readme(study: Study, ctx: ReadmeContext) -> str:
     """The whole ``experiments/paper/README.md``."""
-    n_runs = sum(len(r.runs) for r in study.configs.values())
-    seeds_per = sorted({len(r.runs) for r in study.configs.values()})
-    n_text = f"{seeds_per[0]}" if len(seeds_per) == 1 else f"{seeds_per[0]}–{seeds_per[-1]}"
-    lines = [
+    lines = _intro_section() + _table_section(study, ctx) + _findings_section(study) + _figures_section(study, ctx)
+    lines += _data_section(ctx)
+    lines += _time_section(study)
+    lines += _commands_section(study, ctx)
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _intro_section() -> list[str]:
+    """Title, what the page is, and how to run the study."""
+    return [
         "# The ROSS paper's study on the digital twin",
         "",
         "Table 1 of Jiang & Saripalli, *ROSS: Radar Off-road Semantic Segmentation* — the six "
@@ -640,6 +646,15 @@ def render_readme(study: Study, ctx: ReadmeContext) -> str:
         "`results.json`) is cleared and trained again from the start. Each run's output is in its "
         "folder's `run.log`, its command, exit code, wall time and machine in `run.json`.",
         "",
+    ]
+
+
+def _table_section(study: Study, ctx: ReadmeContext) -> list[str]:
+    """Table 1 (ours beside the paper's) and the baselines."""
+    n_runs = sum(len(r.runs) for r in study.configs.values())
+    seeds_per = sorted({len(r.runs) for r in study.configs.values()})
+    n_text = f"{seeds_per[0]}" if len(seeds_per) == 1 else f"{seeds_per[0]}–{seeds_per[-1]}"
+    lines = [
         f"## Table 1 (ours: twin preset `{ctx.preset}`, "
         f"{f'recipe `{ctx.recipe}`' if ctx.recipe else 'no recipe (the default config)'}, "
         f"mean ± std over n seeds; *paper*: its real data)",
@@ -661,39 +676,53 @@ def render_readme(study: Study, ctx: ReadmeContext) -> str:
         best = study.best_baseline(cls)
         if best:
             lines.append(f"- best baseline, {row_label('ch1' + cls)[3:]}: `{best[0]}` mIoU {100 * best[1]:.2f}")
-    lines += ["", "## Which of the paper's findings hold here", "",
-              "Rule: a difference counts when it exceeds the larger standard deviation of the two sides "
-              "(each side needs ≥ 2 seeds; a baseline is exact); Welch's t is given beside it. A claim "
-              "**holds** when every comparison it makes is a clear difference in its direction, **does "
-              "not hold** when any comparison is a clear difference against it, and is "
-              "**inconclusive** otherwise (differences within the spread, or results missing). The "
-              "*paper* line applies the same comparisons to the paper's single numbers by order alone.", ""]
+    return lines
+
+
+def _findings_section(study: Study) -> list[str]:
+    """Which of the paper's findings hold, with the rule that decides."""
+    lines = ["", "## Which of the paper's findings hold here", "",
+             "Rule: a difference counts when it exceeds the larger standard deviation of the two sides "
+             "(each side needs ≥ 2 seeds; a baseline is exact); Welch's t is given beside it. A claim "
+             "**holds** when every comparison it makes is a clear difference in its direction, **does "
+             "not hold** when any comparison is a clear difference against it, and is "
+             "**inconclusive** otherwise (differences within the spread, or results missing). The "
+             "*paper* line applies the same comparisons to the paper's single numbers by order alone.", ""]
     for f in findings(study):
         lines.append(f"- **({f.key}) {f.claim}: {f.verdict}.** {f.evidence}.")
         if f.paper:
             lines.append(f"  *{f.paper}.*")
     lines.append("")
-    if ctx.figures:
-        lines += ["## Figures", ""]
-        split = (study.intensity or {}).get("split", "training")
-        captions = {"fig5_intensity.png": f"Fig. 5: radar power per class ({split} split), as the paper's Fig. 5",
-                    "fig6_confusion.png": "Fig. 6: row-normalised confusion matrices, each configuration's "
-                                          "matrices summed over its seeds"}
-        for name in ctx.figures:
-            lines += [f"![{captions.get(name, name)}]({name})", "", f"*{captions.get(name, name)}.*", ""]
-    lines += _data_section(ctx)
-    lines += _time_section(study)
-    lines += ["## Commands", "", f"This file was written by `{ctx.invocation}`; the study's steps:", ""]
+    return lines
+
+
+def _figures_section(study: Study, ctx: ReadmeContext) -> list[str]:
+    """Fig. 5 and Fig. 6 with their captions (nothing when there are no figures)."""
+    if not ctx.figures:
+        return []
+    lines = ["## Figures", ""]
+    split = (study.intensity or {}).get("split", "training")
+    captions = {"fig5_intensity.png": f"Fig. 5: radar power per class ({split} split), as the paper's Fig. 5",
+                "fig6_confusion.png": "Fig. 6: row-normalised confusion matrices, each configuration's "
+                                      "matrices summed over its seeds"}
+    for name in ctx.figures:
+        lines += [f"![{captions.get(name, name)}]({name})", "", f"*{captions.get(name, name)}.*", ""]
+    return lines
+
+
+def _commands_section(study: Study, ctx: ReadmeContext) -> list[str]:
+    """The invocation, every command, where each run's files are, and the notes."""
+    lines = ["## Commands", "", f"This file was written by `{ctx.invocation}`; the study's steps:", ""]
     if ctx.commands:
         lines += ["<details><summary>every command</summary>", "", "```bash", *ctx.commands, "```", "",
                   "</details>", ""]
-    if n_runs or study.baselines:
+    if sum(len(r.runs) for r in study.configs.values()) or study.baselines:
         lines += ["Per run: `results.json`, `confusion.png`, `run.log`, `run.json` in `runs/<config>/seed<s>/` "
                   "of the study folder; all runs and baselines in one table: [results.csv](results.csv), "
                   "[results.json](results.json).", ""]
     for note in ctx.notes:
         lines.append(f"- {note}")
-    return "\n".join(lines).rstrip() + "\n"
+    return lines
 
 
 def _data_section(ctx: ReadmeContext) -> list[str]:
