@@ -328,3 +328,21 @@ def test_labeller_voids_points_beyond_the_grid_unless_told_to_clip():
                                                      beyond_grid="clip")(pts), [4, 4, 4])
     with pytest.raises(RossConfigError, match="beyond_grid='far'"):
         CheckpointLabeller(_GridNet(), [3, 4], beyond_grid="far")
+
+
+def test_a_twin_checkpoint_labels_the_real_rellis3d_scan(run, realdata):
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bench_lidar_real_scan import score_scan
+
+    scan = realdata / "rellis3d" / "000104.bin"
+    if not scan.is_file():
+        pytest.skip(f"{scan} absent")
+    out = score_scan(run[2]["checkpoint"], scan)
+    points, ids = read_bin(scan), read_label(scan.with_suffix(".label"))
+    labelled = np.any(points[:, :3] != 0, axis=1) & (class_set("cls3")[1][ids] != 255)
+    assert out["points"] == 131072 and out["scored"] == int(labelled.sum())  # every return with a cls3 label
+    m = out["metrics"]
+    assert set(m["iou"]) == {"ground", "bushes", "obstacles"} and np.isfinite(m["miou"])
+    assert 0.5 < out["truth_shares"]["ground"] < 0.75  # RELLIS ids were read and merged (63 % ground)
