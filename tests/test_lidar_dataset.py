@@ -126,7 +126,7 @@ def test_twin_layout_splits_from_meta_and_exact_beams(tmp_path):
     assert layout.default_splits(root) == {"train": ["seq_00", "seq_01"], "val": ["seq_02"]}
     dm = LidarDataModule(layout="twin", root=root, augment=None)
     assert len(dm.build_dataset("train")) == 3 and len(dm.build_dataset("val")) == 3
-    scan = dm.build_dataset("val").scans[0]
+    scan = dm.build_dataset("val").sweeps[0]
     assert scan.sensor == BeamSpec(beams=2, fov_deg=10.0, order="row_major")
     (root / "splits.yaml").write_text(yaml.safe_dump({"train": ["seq_02"], "val": ["seq_00"]}))
     assert layout.default_splits(root) == {"train": ["seq_02"], "val": ["seq_00"]}
@@ -272,7 +272,7 @@ def test_augmentation_in_training_only(tmp_path):
     train, val = dm.build_dataset("train"), dm.build_dataset("val")
     torch.manual_seed(0)
     for i in range(len(val)):
-        pts, lab = truth[val.scans[i].points.relative_to(root).as_posix()]
+        pts, lab = truth[val.sweeps[i].points.relative_to(root).as_posix()]
         v, t = val[i], train[i]
         assert np.array_equal(v["points"].numpy(), pts)  # identity at eval
         assert np.array_equal(t["labels"], v["labels"]) and t["points"].shape == v["points"].shape
@@ -350,7 +350,7 @@ def test_max_points_cap_and_loader(twin):
     dm = LidarDataModule(layout="twin", root=twin, max_points=1000, batch_size=2, augment=None,
                          beams={"every": 2}, intensity_scale=1 / 255)
     val = dm.build_dataset("val")
-    full = LidarSegDataset(val.scans, remap=RELLIS_REMAP, beams=val.beams, intensity_scale=1 / 255)
+    full = LidarSegDataset(val.sweeps, remap=RELLIS_REMAP, beams=val.beams, intensity_scale=1 / 255)
     a, b, ref = val[0], val[0], full[0]
     assert len(a["points"]) == 1000 and torch.equal(a["points"], b["points"])  # repeatable at eval
     rows = {tuple(p): l for p, l in zip(ref["points"].tolist(), ref["labels"].tolist())}

@@ -290,7 +290,7 @@ def test_experiments_compose_and_run_two_steps(twin, tmp_path, experiment, val_e
     val = dm.datasets["val"]
     assert (val.beams.every if val.beams else 1) == val_every
     # 64to128 validates the full sweeps: every return of the val .bin files is a val point
-    returns = sum(int(np.any(read_bin(s.points)[:, :3] != 0, axis=1).sum()) for s in val.scans)
+    returns = sum(int(np.any(read_bin(s.points)[:, :3] != 0, axis=1).sum()) for s in val.sweeps)
     assert (sum(len(val[i]["points"]) for i in range(len(val))) == returns) == (val_every == 1)
     assert objects["trainer"].global_step == 2 and "val/mIoU" in metrics
 

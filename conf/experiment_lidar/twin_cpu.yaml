@@ -8,9 +8,10 @@
 # labels only a dozen RELLIS ids, most with a few hundred points, which a CPU run cannot learn;
 # cls2_1 and cls2_2 are merges of cls3's classes, so a cls3 labeller serves every radar class set;
 # predictions go back to RELLIS ids as each class's most frequent member (grass, bush, tree).
-# Length: 5.5 min wall for 300 steps + 2 validations of 102 sweeps on 2 CPU cores, one thread
-# (OMP_NUM_THREADS=1), measured 2026-12-16 on default seed 0 (sim VERSION 3): val mIoU 0.868
-# (ground 0.893, bushes 0.752, obstacles 0.960) against 0.545 for the height rule.
+# Length: 1200 steps at batch 2 + 3 validations of 102 sweeps, ~22 min wall on the 2-core VM with
+# one thread (OMP_NUM_THREADS=1; shared with other jobs), measured 2026-12-16 on default seed 0
+# (sim VERSION 3), training seeds 42 and 1: val mIoU 0.892 both (ground 0.910 / 0.909, bushes
+# 0.799 / 0.799, obstacles 0.967 / 0.967) against 0.545 for the height rule; 300 steps gave 0.868.
 defaults:
   - override /trainer: cpu
   - override /lidar_model: cylinder3d_small
@@ -24,6 +25,6 @@ lidar_data:
   eval_beams: same
   batch_size: 2
 trainer:
-  max_steps: 300
-  val_check_interval: 150
+  max_steps: 1200
+  val_check_interval: 400
   log_every_n_steps: 10

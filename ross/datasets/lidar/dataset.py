@@ -63,10 +63,10 @@ def read_sweep(scan: SweepFile, known_ids: Collection[int] | None = RELLIS_IDS) 
 
 
 class LidarSegDataset(Dataset):
-    """Every sweep of ``scans`` as a segmentation sample (see the module docstring).
+    """Every sweep of ``sweeps`` as a segmentation sample (see the module docstring).
 
     Args:
-        scans: the sweeps (``ross.datasets.lidar.layouts.split_sweeps``).
+        sweeps: the sweeps (``ross.datasets.lidar.layouts.split_sweeps``).
         remap: ``(L,)`` RELLIS id -> training id table, 255 ignored (``class_set``); ids >= L are ignored.
         augment: :class:`PointAugment` (training) or None.
         beams: :class:`BeamSubsample` or None (all beams).
@@ -78,7 +78,7 @@ class LidarSegDataset(Dataset):
 
     def __init__(
         self,
-        scans: Sequence[SweepFile],
+        sweeps: Sequence[SweepFile],
         *,
         remap: np.ndarray,
         augment: PointAugment | None = None,
@@ -88,15 +88,15 @@ class LidarSegDataset(Dataset):
         intensity_scale: float = 1.0,
         known_ids: Collection[int] | None = RELLIS_IDS,
     ) -> None:
-        if not scans:
-            raise RossConfigError("LidarSegDataset needs at least one scan")
+        if not sweeps:
+            raise RossConfigError("LidarSegDataset needs at least one sweep")
         remap = np.asarray(remap)
         if remap.ndim != 1:
             raise RossConfigError(f"remap has shape {remap.shape}; expected (L,) (ross.taxonomy.build_remap)")
         if max_points is not None and int(max_points) < 1:
             raise RossConfigError(f"max_points={max_points!r}; expected a positive integer or null")
-        self.scans = list(scans)
-        self.num_points = np.array([check_sweep_file(s) for s in self.scans], dtype=np.int64)
+        self.sweeps = list(sweeps)
+        self.num_points = np.array([check_sweep_file(s) for s in self.sweeps], dtype=np.int64)
         self.remap = np.append(remap.astype(np.int64), IGNORE_INDEX)  # last entry: ids beyond the table
         self.augment = augment
         self.beams = beams
@@ -119,7 +119,7 @@ class LidarSegDataset(Dataset):
         return self._rng
 
     def __len__(self) -> int:
-        return len(self.scans)
+        return len(self.sweeps)
 
     def keep_mask(self, points: np.ndarray, scan: SweepFile) -> np.ndarray:
         """``(N,) bool``: points kept by the beam subsampling and the no-return filter."""
@@ -134,7 +134,7 @@ class LidarSegDataset(Dataset):
         """``(256,) int64`` points per RELLIS-3D id over every sweep, after the beam and no-return
         filters (no cap, no augmentation): the split's label statistics."""
         counts = np.zeros(256, np.int64)
-        for scan in self.scans:
+        for scan in self.sweeps:
             points, ids = read_sweep(scan, self.known_ids)
             counts += np.bincount(ids[self.keep_mask(points, scan)], minlength=256)[:256]
         return counts
@@ -143,7 +143,7 @@ class LidarSegDataset(Dataset):
         if not -len(self) <= i < len(self):
             raise IndexError(f"sample {i} out of range for {len(self)} samples")
         i = i % len(self)
-        scan = self.scans[i]
+        scan = self.sweeps[i]
         points, ids = read_sweep(scan, self.known_ids)
         keep = self.keep_mask(points, scan)
         points, ids = points[keep], ids[keep]
