@@ -246,3 +246,17 @@ def test_nearest_azimuth_wraps_and_breaks_ties_to_the_earlier_azimuth():
     assert nearest_azimuth(az, 0.05) == 0 and nearest_azimuth(az, 6.1) == 3
     tie = (6.0 + 0.1 + 2 * np.pi) / 2 - 2 * np.pi  # midway across the wrap, below 0.1
     assert nearest_azimuth(az, tie + 2 * np.pi) == 3  # the earlier one is the last azimuth
+
+
+def test_label_report_scores_count_labels_outside_the_merge_as_misses():
+    from ross.datasets.labelgen.fidelity import scores
+
+    # truth rows ground / bushes / obstacles; generated columns the same plus "outside the merge"
+    M = np.array([[80, 5, 5, 10], [2, 6, 2, 0], [0, 0, 0, 0]])
+    s = scores(M, ["ground", "bushes", "obstacles"], covered=110, truth_pixels=200)
+    assert s["iou"]["ground"] == pytest.approx(80 / (100 + 82 - 80))  # the 10 outside count against ground
+    assert s["iou"]["bushes"] == pytest.approx(6 / (10 + 11 - 6))
+    assert s["iou"]["obstacles"] == 0.0  # predicted 7 times, never true
+    assert s["acc"]["ground"] == pytest.approx(0.8) and s["acc"]["obstacles"] is None  # no obstacle truth
+    assert s["miou"] == pytest.approx(np.mean([80 / 102, 6 / 15, 0.0]))
+    assert s["agreement"] == pytest.approx(86 / 110) and s["coverage"] == pytest.approx(110 / 200)
