@@ -30,6 +30,23 @@ def _label(rule: str, *voxels: tuple[float, int]) -> tuple[int, bool]:
     return (int(label[tuple(hit[0])]), True) if len(hit) else (0, False)
 
 
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    raw = tmp_path_factory.mktemp("rules") / "raw"
+    write_synthetic_sequence(raw / "seq_00", radar_scans=2, size_px=32, points_per_sweep=4000)
+    return raw
+
+
+@pytest.mark.parametrize("rule", sorted(P.RULES))
+def test_every_rule_runs_label_generation_on_a_tiny_recording(rule, tiny, tmp_path):
+    out, summary = generate_labels(_cfg(tiny, tmp_path / "h5", projection={"rule": rule}))
+    with h5py.File(out / "seq_00.h5") as f:
+        label, valid, truth = f["label"][()], f["valid"][()], f["truth"][()]
+    assert label.shape == (2, 32, 32) and valid.mean() > 0.3 and not label[~valid].any()
+    assert set(np.unique(label[valid])) <= {GRASS, BUSH, TREE}  # only the scene's ids
+    assert (label[valid] == truth[valid]).mean() > 0.5  # and mostly the right ones
+
+
 @pytest.mark.parametrize("rule", sorted(P.RULES))
 def test_every_rule_labels_a_column_with_one_of_its_voxels_and_nothing_else(rule):
     voxels = [(-1.0, GRASS), (-0.9, GRASS), (0.0, BUSH), (0.05, LOG)]
