@@ -16,16 +16,14 @@ to ``tracemalloc``). Then Cylinder3D-small
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
-import tempfile
 import time
-from pathlib import Path
 
 import torch
 import torch.nn.functional as F
 
+from ross.analysis.model_zoo import peak_memory_bytes
 from ross.models.sparse import SparseTensor, SubMConv3d
 
 # (grid, pattern): "random" = independent sites at --density; "surface" = a smooth height field, one
@@ -66,29 +64,10 @@ def dense_step(x: torch.Tensor, conv: SubMConv3d) -> None:
     F.conv3d(xd, conv.weight.permute(4, 3, 0, 1, 2), conv.bias, padding=1).square().sum().backward()
 
 
-def _profiled_peak(step) -> int:
-    """Peak of the bytes allocated (net of frees) during ``step()``, from the profiler's CPU memory events."""
-    with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU], profile_memory=True) as prof:
-        step()
-    with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "trace.json"
-        prof.export_chrome_trace(str(path))
-        events = json.loads(path.read_text())["traceEvents"]
-    totals = [e["args"]["Total Allocated"] for e in events if e.get("name") == "[memory]"]
-    return max(totals, default=0)
-
-
 def peak_memory(kind: str, x: SparseTensor, conv: SubMConv3d, dense: torch.Tensor, device: torch.device) -> int:
     """Peak bytes of one forward+backward beyond what the inputs (and the cached rule book) hold."""
     step = (lambda: sparse_step(x, conv)) if kind == "sparse" else (lambda: dense_step(dense, conv))
-    if device.type != "cuda":
-        return _profiled_peak(step)
-    sync(device)
-    torch.cuda.reset_peak_memory_stats()
-    base = torch.cuda.memory_allocated()
-    step()
-    sync(device)
-    return torch.cuda.max_memory_allocated() - base
+    return peak_memory_bytes(step, device)
 
 
 def timed(fn, repeats: int, device: torch.device) -> float:

@@ -1,0 +1,76 @@
+"""`ross bench`: model costs measured as stated, runs joined by their model config, one table."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+from torch import nn
+
+from ross.analysis.model_zoo import measure_cost, model_node, run_quality, zoo_rows
+from ross.config import compose
+
+
+def test_cost_of_one_convolution_is_counted_exactly():
+    conv = nn.Conv2d(1, 3, 3, padding=1, bias=False)
+    c = measure_cost(conv, "conv", in_channels=1, size_px=8, repeats=2, warmup=1, batch=4)
+    assert c.params == 27
+    assert c.gflops == pytest.approx(2 * 27 * 64 / 1e9)  # a multiply-add per weight per output pixel, counted 2
+    assert c.latency_ms > 0 and c.throughput > 0 and c.threads == 1 and c.device == "cpu"
+    assert c.peak_mib * 2**20 >= 3 * 64 * 4  # at least the float32 output
+
+
+def _config(overrides: list[str]) -> dict:
+    """The parts of a run's resolved config that results.json carries and the zoo reads."""
+    cfg = compose("train", overrides)
+    return {k: OmegaConf.to_container(cfg[k], resolve=True) for k in ("model", "input", "classes")} | {
+        "data": {"root": str(cfg.data.root)}}
+
+
+def _results(path, model: str, miou: float, data: str, input_name: str = "ch1") -> None:
+    cfg = _config([f"model={model}", f"input={input_name}", "classes=cls3", f"data.root={data}"])
+    path.mkdir(parents=True)
+    (path / "results.json").write_text(json.dumps({"config": cfg, "miou": miou, "iou": {"ground": miou}}))
+
+
+def test_runs_are_grouped_by_model_input_classes_and_data(tmp_path):
+    _results(tmp_path / "a" / "s0", "deeplabv3_compact", 0.50, "/d/study/h5")
+    _results(tmp_path / "a" / "s1", "deeplabv3_compact", 0.54, "/d/study/h5")
+    _results(tmp_path / "b" / "s0", "deeplabv3_compact", 0.90, "/d/other/h5")
+    _results(tmp_path / "c" / "s0", "lraspp", 0.40, "/d/study/h5", input_name="ch3")
+    (tmp_path / "baseline").mkdir()
+    (tmp_path / "baseline" / "results.json").write_text(json.dumps({"experiment": "majority_cls3", "miou": 0.2}))
+    groups = {(q.model, q.input, q.data): q.summary() for q in run_quality(tmp_path)}
+    assert set(groups) == {("deeplabv3_compact", "ch1", "/d/study/h5"), ("deeplabv3_compact", "ch1", "/d/other/h5"),
+                           ("lraspp", "ch3", "/d/study/h5")}
+    study = groups[("deeplabv3_compact", "ch1", "/d/study/h5")]
+    assert study["n"] == 2 and study["miou"][0] == pytest.approx(0.52) and study["miou"][1] == pytest.approx(0.0283, abs=1e-4)
+    # a run whose model differs from every config (here: another width) is not attributed to one
+    node = model_node("deeplabv3_compact", "ch1", "cls3")
+    assert node["width"] != 8
+    cfg = _config(["model=deeplabv3_compact", "model.width=8", "data.root=/x"])
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "results.json").write_text(json.dumps({"config": cfg, "miou": 0.1}))
+    assert sum(q.summary()["n"] for q in run_quality(tmp_path)) == 4
+    rows = zoo_rows([measure_cost(nn.Conv2d(1, 3, 1), "deeplabv3_compact", in_channels=1, size_px=4, repeats=1,
+                                  warmup=0)], run_quality(tmp_path), "ch1", "cls3")
+    assert sorted((r["data"], r["runs"]) for r in rows) == [("/d/other/h5", 1), ("/d/study/h5", 2)]
+
+
+def test_ross_bench_writes_the_table(tmp_path, capsys):
+    from ross.cli import main
+
+    torch.manual_seed(0)
+    _results(tmp_path / "runs" / "s0", "lraspp", 0.61, "/d/study/h5")
+    rc = main(["bench", "models=[lraspp,deeplabv3_compact]", "size_px=32", "repeats=1", "warmup=0", "batch=2",
+               f"runs={tmp_path / 'runs'}", f"out={tmp_path / 'zoo'}"])
+    assert rc == 0
+    table = (tmp_path / "zoo" / "zoo.md").read_text()
+    assert "| lraspp | ch1 | cls3 |" in table and "61.00 ± 0.00" in table and "| deeplabv3_compact |" in table
+    rows = list(csv.DictReader(open(tmp_path / "zoo" / "zoo.csv")))
+    assert [r["model"] for r in rows] == ["lraspp", "deeplabv3_compact"] and rows[0]["runs"] == "1"
+    assert main(["bench", "models=[nope]"]) == 2
+    assert "no conf/model/nope.yaml" in capsys.readouterr().err
