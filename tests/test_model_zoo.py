@@ -64,12 +64,12 @@ def test_ross_bench_writes_the_table(tmp_path, capsys):
     from ross.cli import main
 
     torch.manual_seed(0)
-    _results(tmp_path / "runs" / "s0", "lraspp", 0.61, "/d/study/h5")
-    rc = main(["bench", "models=[lraspp,deeplabv3_compact]", "size_px=32", "repeats=1", "warmup=0", "batch=2",
+    _results(tmp_path / "runs" / "s0", "lraspp", 0.61, "/d/study/h5", input_name="ch3")
+    rc = main(["bench", "models=[lraspp,deeplabv3_compact]", "input=ch3", "size_px=32", "repeats=1", "warmup=0", "batch=2",
                f"runs={tmp_path / 'runs'}", f"out={tmp_path / 'zoo'}"])
     assert rc == 0
     table = (tmp_path / "zoo" / "zoo.md").read_text()
-    assert "| lraspp | ch1 | cls3 |" in table and "61.00 ± 0.00" in table and "| deeplabv3_compact |" in table
+    assert "| lraspp | ch3 | cls3 |" in table and "61.00 ± 0.00" in table and "| deeplabv3_compact |" in table
     rows = list(csv.DictReader(open(tmp_path / "zoo" / "zoo.csv")))
     assert [r["model"] for r in rows] == ["lraspp", "deeplabv3_compact"] and rows[0]["runs"] == "1"
     assert main(["bench", "models=[nope]"]) == 2

@@ -1,4 +1,5 @@
-# Primary config of `ross bench` (the model zoo's table: cost of every radar model config at the
+# Primary config of `ross bench`, its own Hydra root (keys like `input` are not the training groups)
+# (the model zoo's table: cost of every radar model config at the
 # data's input size, joined with the quality of the trained runs found under `runs`):
 #   ross bench [models=[deeplabv3_compact,lraspp]] [input=ch3] [classes=cls3] [size_px=128] [runs=outputs] [out=DIR]
 models: null          # null = every conf/model/*.yaml; or a list of names
