@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "lidar-label": ("ross.commands.lidar_label", "label LIDAR sweeps with a trained checkpoint -> .label files"),
     "calib": ("ross.commands.calib", "LIDAR-RADAR extrinsic calibration from reflector stops (Hydra overrides)"),
     "analyze": ("ross.commands.analyze", "`ross analyze intensity` (Fig. 5), `ross analyze radar-stats`"),
+    "export": ("ross.commands.export", "a trained radar checkpoint as ONNX or TorchScript, checked"),
     "bench": ("ross.commands.bench", "the model zoo's table: cost of every radar model and its runs' mIoU"),
 }
 

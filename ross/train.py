@@ -65,7 +65,11 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     log.info("experiment %s: data <%s>, model <%s>", cfg.get("name"), cfg.data.get("_target_"), cfg.model.get("_target_"))
     datamodule = instantiate(cfg.data)
     net = instantiate(cfg.model)
-    return fit_and_validate(cfg, datamodule, build_task(cfg, net))
+    net_config = OmegaConf.to_container(cfg.model, resolve=True)
+    if "checkpoint" in net_config:  # the weights are the checkpoint's own, not the initialisation file
+        net_config["checkpoint"] = None
+    # _recursive_=False: net_config holds a _target_ that is data for the checkpoint, not to build here
+    return fit_and_validate(cfg, datamodule, build_task(cfg, net, net_config=net_config, _recursive_=False))
 
 
 def fit_and_validate(cfg: DictConfig, datamodule: L.LightningDataModule, task: L.LightningModule

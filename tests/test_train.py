@@ -56,6 +56,14 @@ def test_six_configurations_train(data_root: Path, tmp_path: Path, experiment: s
     assert (tmp_path / "run" / "checkpoints" / "last.ckpt").is_file()
     ckpt = torch.load(doc["checkpoint"], map_location="cpu", weights_only=True)
     assert ckpt["hyper_parameters"]["class_names"] == names
+    # the checkpoint rebuilds its own network (ross export, inference): the run's model, its weights
+    from ross.models.export import rebuild_net
+
+    net, config = rebuild_net(doc["checkpoint"])
+    assert config == dict(doc["config"]["model"], checkpoint=None)
+    x = torch.randn(1, cfg.input.in_channels, 32, 32)
+    with torch.no_grad():
+        torch.testing.assert_close(net(x), objects["task"].net.eval()(x))
     assert ("train/mIoU" in metrics) == ("task.train_metrics=true" in extra)
     if "logger=many_loggers" in extra:
         assert list((tmp_path / "run" / "tensorboard").rglob("events.out.tfevents.*"))

@@ -17,20 +17,12 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import torch
-from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch import nn
 
 from ross.errors import RossConfigError
 from ross.models.losses import lovasz_softmax
 from ross.tasks.radar_segmentation import RadarSegTask, segmentation_loss
 from ross.taxonomy import IGNORE_INDEX
-
-
-def _plain(node: Mapping[str, Any]) -> dict[str, Any]:
-    """A config mapping as plain dicts/lists (Hydra hands kwargs over as DictConfig)."""
-    if isinstance(node, DictConfig):
-        return OmegaConf.to_container(node, resolve=True)  # type: ignore[return-value]
-    return {k: list(v) if isinstance(v, (tuple, ListConfig)) else v for k, v in dict(node).items()}
 
 
 class LidarSegTask(RadarSegTask):
@@ -56,16 +48,15 @@ class LidarSegTask(RadarSegTask):
                  net_config: Mapping[str, Any] | None = None, rellis_ids: Sequence[int] | None = None,
                  intensity_scale: float = 1.0) -> None:
         super().__init__(net, optimizer, scheduler, class_names=class_names, class_weights=class_weights,
-                         train_metrics=train_metrics, experiment=experiment, test_prefix=test_prefix)
+                         train_metrics=train_metrics, experiment=experiment, test_prefix=test_prefix,
+                         net_config=net_config)
         if rellis_ids is not None:
             rellis_ids = [int(i) for i in rellis_ids]
             if len(rellis_ids) != len(self.class_names):
                 raise RossConfigError(f"task.rellis_ids has {len(rellis_ids)} ids for the "
                                       f"{len(self.class_names)} classes {self.class_names}")
         del self.hparams["aux_weight"]  # no auxiliary head
-        self.hparams.update({"lovasz_weight": float(lovasz_weight),
-                             "net_config": None if net_config is None else _plain(net_config),
-                             "rellis_ids": rellis_ids, "intensity_scale": float(intensity_scale)})
+        self.hparams.update({"lovasz_weight": float(lovasz_weight), "rellis_ids": rellis_ids, "intensity_scale": float(intensity_scale)})
 
     def setup(self, stage: str) -> None:
         super().setup(stage)  # class weights

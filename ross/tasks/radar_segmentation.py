@@ -15,6 +15,7 @@ import lightning as L
 import numpy as np
 import torch
 import torch.nn.functional as F
+from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch import nn
 from torchmetrics.classification import MulticlassConfusionMatrix
 
@@ -61,6 +62,13 @@ def weights_from_frequencies(frequencies: Sequence[float], kind: str = "median")
     return (np.sqrt(w) if kind == "sqrt" else w).tolist()
 
 
+def plain_config(node: Mapping[str, Any]) -> dict[str, Any]:
+    """A config mapping as plain dicts/lists (Hydra hands kwargs over as DictConfig)."""
+    if isinstance(node, DictConfig):
+        return OmegaConf.to_container(node, resolve=True)  # type: ignore[return-value]
+    return {k: list(v) if isinstance(v, (tuple, ListConfig)) else v for k, v in dict(node).items()}
+
+
 class RadarSegTask(L.LightningModule):
     """Semantic segmentation of radar images.
 
@@ -77,12 +85,15 @@ class RadarSegTask(L.LightningModule):
             per epoch; it costs an argmax over the logits every step (~5 % of a CPU step).
         experiment: name of the configuration (e.g. ``ch3cls2_1``), saved in checkpoints.
         test_prefix: logging prefix of the test loop (eval.py sets it to the split it evaluates).
+        net_config: the builder config that rebuilds ``net`` (``_target_`` and its arguments),
+            saved in checkpoints so that ``ross export`` and inference need no training config.
     """
 
     def __init__(self, net: nn.Module, optimizer: Callable[..., torch.optim.Optimizer] | None = None,
                  scheduler: Callable[..., Any] | None = None, *, class_names: Sequence[str],
                  class_weights: bool | str | Sequence[float] = False, aux_weight: float = 0.4,
-                 train_metrics: bool = False, experiment: str | None = None, test_prefix: str = "test") -> None:
+                 train_metrics: bool = False, experiment: str | None = None, test_prefix: str = "test",
+                 net_config: Mapping[str, Any] | None = None) -> None:
         super().__init__()
         class_names = [str(n) for n in class_names]
         if class_weights is True:
@@ -98,7 +109,8 @@ class RadarSegTask(L.LightningModule):
                                       f"{len(class_names)} classes {class_names}")
         self.save_hyperparameters({"class_names": class_names, "class_weights": class_weights,
                                    "ignore_index": IGNORE_INDEX, "aux_weight": float(aux_weight),
-                                   "train_metrics": bool(train_metrics), "experiment": experiment})
+                                   "train_metrics": bool(train_metrics), "experiment": experiment,
+                                   "net_config": None if net_config is None else plain_config(net_config)})
         self.net = net
         self.optimizer_factory = optimizer
         self.scheduler_factory = scheduler
