@@ -34,7 +34,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 def write_text(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically, creating its folder."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(path.parent, "folder")
     with atomic_path(path) as tmp:
         tmp.write_text(text)
 
@@ -63,6 +63,60 @@ def read_yaml(path: str | Path) -> Any:
 def write_yaml(path: Path, data: dict[str, Any]) -> None:
     """Write YAML atomically (temporary name, then rename)."""
     write_text(path, yaml.safe_dump(data, sort_keys=False))
+
+
+def make_dir(path: str | Path, what: str = "output folder") -> Path:
+    """Create the folder ``path`` and its parents; returns it.
+
+    An existing file at ``path`` (or at one of its parents) is a :class:`RossDataError` naming it,
+    not a ``FileExistsError`` traceback.
+    """
+    path = Path(path)
+    for p in (path, *path.parents):
+        if p.exists() and not p.is_dir():
+            if p == path:
+                raise RossDataError(f"{path}: {what} is an existing file, not a folder")
+            raise RossDataError(f"{path}: {what} cannot be created: {p} is an existing file, not a folder")
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def require_dir(path: str | Path, what: str = "folder") -> Path:
+    """``path`` when it is an existing folder; else a :class:`RossDataError` saying what it is."""
+    path = Path(path)
+    if not path.exists():
+        raise RossDataError(f"{path}: {what} not found")
+    if not path.is_dir():
+        raise RossDataError(f"{path}: {what} is a file, not a folder")
+    return path
+
+
+def stamped_files(folder: Path, suffix: str) -> tuple[np.ndarray, list[Path], list[str]]:
+    """The files ``<digits><suffix>`` of ``folder`` in stamp order: ``(stamps (N,) int64, paths, ignored)``.
+
+    A file's stamp is its name's number and its path the name as found, so zero-padded names
+    (``000104.bin``) and unpadded ones (``104.bin``) are both read; two names of the same number
+    (``0104.bin`` and ``104.bin``) are an error. ``ignored`` names the files with ``suffix`` whose
+    stem is not a number (the caller reports them). A missing folder has no files.
+    """
+    if not folder.is_dir():
+        return np.zeros(0, dtype=np.int64), [], []
+    found: dict[int, Path] = {}
+    ignored: list[str] = []
+    for p in folder.iterdir():
+        if not p.name.endswith(suffix) or not p.is_file():
+            continue
+        stem = p.name[: -len(suffix)]
+        if not (stem.isascii() and stem.isdigit()):
+            ignored.append(p.name)
+            continue
+        stamp = int(stem)
+        if stamp in found:
+            a, b = sorted([found[stamp].name, p.name])
+            raise RossDataError(f"{folder}: {a} and {b} are the same stamp {stamp}; keep one")
+        found[stamp] = p
+    stamps = sorted(found)
+    return np.array(stamps, dtype=np.int64), [found[s] for s in stamps], sorted(ignored)
 
 
 def list_stamps(folder: Path, suffix: str) -> np.ndarray:

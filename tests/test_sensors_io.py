@@ -104,7 +104,7 @@ def test_label_instance_bits_masked_and_roundtrip(tmp_path: Path) -> None:
     raw = (np.arange(10, dtype=np.uint32) << 16) | np.arange(10, dtype=np.uint32)
     raw.tofile(tmp_path / "a.label")
     np.testing.assert_array_equal(lidar_io.read_label(tmp_path / "a.label"), np.arange(10))
-    with pytest.raises(RossDataError, match="10 labels for 11 points"):
+    with pytest.raises(RossDataError, match=r"a.label: 10 labels \(40 bytes\) for 11 points$"):
         lidar_io.read_label(tmp_path / "a.label", num_points=11)
     (tmp_path / "bad.bin").write_bytes(b"\0" * 10)
     with pytest.raises(RossDataError, match="bad.bin"):

@@ -12,7 +12,7 @@ from matplotlib.figure import Figure
 
 from ross.analysis.metrics import as_matrix
 from ross.analysis.names import row_label
-from ross.fileio import atomic_path
+from ross.fileio import atomic_path, make_dir
 
 
 def row_normalise(confusion: np.ndarray) -> np.ndarray:
@@ -25,7 +25,7 @@ def row_normalise(confusion: np.ndarray) -> np.ndarray:
 def save_png(fig: Figure, path: str | Path) -> Path:
     """Write ``fig`` as a PNG to ``path`` atomically (parent folders created); returns the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(path.parent, "figure folder")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     return path

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ross.errors import RossConfigError, RossDataError
-from ross.fileio import write_text
+from ross.fileio import make_dir, write_text
 
 
 def _json_safe(value: Any) -> Any:
@@ -51,7 +51,7 @@ def intensity(data: Path, out: Path, split: str = "train", bins: int = 256) -> d
     doc = {"data": str(Path(data).resolve()), "split": split, "sequences": [p.stem for p in files],
            **intensity_report(panels, bins)}
     doc = _json_safe(doc)
-    out.mkdir(parents=True, exist_ok=True)
+    make_dir(out, "--out")
     write_text(out / "intensity.json", json.dumps(doc, indent=2) + "\n")
     plot_intensity(panels, out / "intensity.png", bins, title=f"radar power per class, split {split!r} of {data}")
     return doc

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ross.errors import RossConfigError, RossDataError
-from ross.fileio import atomic_path
+from ross.fileio import atomic_path, make_dir
 from ross.sensors.lidar import read_bin, write_label
 
 USAGE = "usage: ross lidar-label raw_dir=DIR ckpt=FILE [out_subdir=NAME] [batch_size=N] [device=cpu]"
@@ -53,7 +53,7 @@ def label_recording(raw_dir: Path, labeller, out_subdir: str = "lidar_labels_mod
         chunk = jobs[start:start + int(batch_size)]
         for (seq, b), ids in zip(chunk, labeller.label_sweeps([read_bin(b) for _, b in chunk])):
             out = seq / out_subdir / f"{b.stem}.label"
-            out.parent.mkdir(parents=True, exist_ok=True)
+            make_dir(out.parent, "out_subdir")
             with atomic_path(out) as tmp:
                 write_label(tmp, ids)
             written.append(out)

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ross.errors import RossDataError
-from ross.fileio import write_png
+from ross.fileio import make_dir, write_png
 from ross.sensors.calib_yaml import read_calib
 from ross.sensors.navtech import (
     DEFAULT_ENCODER_SIZE,
@@ -132,7 +132,7 @@ def cart(inputs: list[str], out_dir: str | Path, resolution_m: float, size_px: i
         raise RossDataError(f"--bin-resolution-m must be positive, got {bin_resolution_m}")
     jobs = _plan(_collect_inputs(inputs), bin_resolution_m)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_dir(out, "--out-dir")
     to_cart = PolarToCartesian(size_px, resolution_m)
     written: list[Path] = []
     for job in jobs:

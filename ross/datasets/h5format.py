@@ -28,6 +28,7 @@ import numpy as np
 
 import ross
 from ross.errors import RossDataError
+from ross.fileio import make_dir
 
 FORMAT = "ross-radarseg"
 VERSION = 1
@@ -90,7 +91,7 @@ class SequenceWriter:
         self._file: h5py.File | None = None
 
     def __enter__(self) -> "SequenceWriter":
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        make_dir(self.path.parent, "HDF5 folder")
         f = h5py.File(self.tmp_path, "w")
         specs = dict(DATASETS)
         if self.with_truth:

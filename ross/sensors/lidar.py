@@ -11,24 +11,39 @@ from ross.errors import RossDataError
 
 
 def read_bin(path: str | Path) -> np.ndarray:
-    """Points ``(N, 4)`` float32 x, y, z, intensity from a ``.bin`` file."""
+    """Points ``(N, 4)`` float32 x, y, z, intensity from a ``.bin`` file.
+
+    The file's size must be exactly ``16 * N`` bytes; any other size is an error quoting it
+    (a truncated or foreign file is never read as one point fewer).
+    """
     path = Path(path)
     if not path.is_file():
-        raise RossDataError(f"{path}: lidar sweep file not found")
-    raw = np.fromfile(path, dtype=np.float32)
-    if raw.size % 4:
-        raise RossDataError(f"{path}: size {raw.size * 4} bytes is not a multiple of 16 (float32 x,y,z,i)")
-    return raw.reshape(-1, 4)
+        raise RossDataError(f"{path}: lidar sweep file not found" if not path.exists()
+                            else f"{path}: lidar sweep is not a file")
+    size = path.stat().st_size
+    if size % 16:
+        raise RossDataError(f"{path}: size {size} bytes is not a multiple of 16 "
+                            f"(float32 x, y, z, intensity per point; {size // 16} points and {size % 16} bytes over)")
+    return np.fromfile(path, dtype=np.float32).reshape(-1, 4)
 
 
-def read_label(path: str | Path, num_points: int | None = None) -> np.ndarray:
-    """Semantic ids ``(N,)`` uint16 from a ``.label`` file (class = value & 0xFFFF)."""
+def read_label(path: str | Path, num_points: int | None = None, points_file: str | Path | None = None) -> np.ndarray:
+    """Semantic ids ``(N,)`` uint16 from a ``.label`` file (uint32 per point, class = value & 0xFFFF).
+
+    The size must be exactly 4 bytes per point; with ``num_points`` (the sweep's, from
+    ``points_file``) the counts must agree. Each error quotes the sizes found.
+    """
     path = Path(path)
     if not path.is_file():
-        raise RossDataError(f"{path}: lidar label file not found")
+        raise RossDataError(f"{path}: lidar label file not found" if not path.exists()
+                            else f"{path}: lidar label path is not a file")
+    size = path.stat().st_size
+    if size % 4:
+        raise RossDataError(f"{path}: size {size} bytes is not a multiple of 4 (one uint32 label per point)")
+    if num_points is not None and size // 4 != num_points:
+        of = f" of {points_file} ({num_points * 16} bytes)" if points_file is not None else ""
+        raise RossDataError(f"{path}: {size // 4} labels ({size} bytes) for {num_points} points{of}")
     raw = np.fromfile(path, dtype=np.uint32)
-    if num_points is not None and raw.size != num_points:
-        raise RossDataError(f"{path}: {raw.size} labels for {num_points} points")
     return (raw & 0xFFFF).astype(np.uint16)
 
 

@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 
 from ross.errors import RossDataError
-from ross.fileio import list_stamps, read_yaml, write_png, write_yaml
+from ross.fileio import list_stamps, make_dir, read_yaml, write_png, write_yaml
 from ross.sensors import lidar as lidar_io
 from ross.sensors.calib_yaml import Calib, read_calib
 from ross.sensors.imu import ImuData, read_imu_csv, write_imu_csv
@@ -83,7 +83,8 @@ class TwinFolder:
         labels = None
         label_path = self.path / "lidar_labels" / f"{stamp_us}.label"
         if with_labels and label_path.is_file():
-            labels = lidar_io.read_label(label_path, num_points=len(points))
+            labels = lidar_io.read_label(label_path, num_points=len(points),
+                                         points_file=self.path / "lidar" / f"{stamp_us}.bin")
         columns = int(self.calib.lidar.get("columns", 0))
         ring = (np.arange(len(points)) // columns).astype(np.uint16) if columns else None
         return LidarSweep(stamp_us=int(stamp_us), points=points, time_offset_us=offsets.astype(np.int32, copy=False),
@@ -120,7 +121,7 @@ class TwinFolderWriter:
 
             shutil.rmtree(self.path)
         for sub in ("radar", "lidar", "lidar_labels", "truth/radar_labels"):
-            (self.path / sub).mkdir(parents=True, exist_ok=True)
+            make_dir(self.path / sub, "sequence folder")
 
     def write_calib(self, calib: Calib, truth: Calib | None = None) -> None:
         write_yaml(self.path / "calib.yaml", calib.to_dict())

@@ -15,7 +15,7 @@ from typing import Sequence
 from omegaconf import DictConfig, OmegaConf
 
 from ross.errors import RossConfigError
-from ross.fileio import read_yaml, write_yaml
+from ross.fileio import make_dir, read_yaml, write_yaml
 from ross.parallel import Report, run_jobs
 from ross.sensors.twin_folder import META
 from ross.sim.config import fingerprint, load_config, sequence_names
@@ -27,6 +27,7 @@ SIM_CONFIG = "sim_config.yaml"
 
 def _prepare_out_dir(cfg: DictConfig, out: Path) -> None:
     fp = fingerprint(cfg)
+    make_dir(out, "out_dir")
     path = out / SIM_CONFIG
     if path.is_file():
         old = read_yaml(path) or {}
@@ -40,7 +41,6 @@ def _prepare_out_dir(cfg: DictConfig, out: Path) -> None:
             for name in [*set(sequence_names(old)) | set(sequence_names(cfg)), "rosbag2"]:
                 if (out / name).is_dir():
                     shutil.rmtree(out / name)
-    out.mkdir(parents=True, exist_ok=True)
     write_yaml(path, fp)
 
 
@@ -93,7 +93,7 @@ def export_rosbags(paths: list[Path]) -> None:
     if not paths:
         return
     bags = paths[0].parent / "rosbag2"
-    bags.mkdir(exist_ok=True)
+    make_dir(bags, "rosbag2 export folder")
     for p in paths:
         if not (bags / p.name).exists():
             write_sequence_bag(p, bags / p.name)

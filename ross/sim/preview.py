@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ross.fileio import make_dir
 from ross.sensors.navtech import PolarToCartesian
 from ross.sensors.twin_folder import TwinFolder
 from ross.sim.config import sequence_names
@@ -35,7 +36,7 @@ def write_previews(cfg: Any, seq_dir: Path, out_dir: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_dir(out_dir, "preview folder")
     seq = TwinFolder(seq_dir)
     index = sequence_names(cfg).index(seq_dir.name)
     world, _, _, _ = build_sequence_world(cfg, int(cfg.seed), index)

@@ -24,7 +24,7 @@ from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
 from ross.errors import RossConfigError, RossDataError
-from ross.fileio import write_yaml
+from ross.fileio import make_dir, write_yaml
 from ross.parallel import Report, run_jobs
 
 LOCK_NAME = ".labels.lock"
@@ -54,7 +54,7 @@ def is_fresh(path: Path, expected_hash: str) -> bool:
 @contextmanager
 def folder_lock(folder: Path) -> Iterator[None]:
     """An exclusive advisory lock on ``folder`` (a second run waits, then finds fresh files)."""
-    folder.mkdir(parents=True, exist_ok=True)
+    make_dir(folder, "out_dir")
     with open(folder / LOCK_NAME, "w") as f:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)

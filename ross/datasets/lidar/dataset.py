@@ -53,7 +53,7 @@ def check_sweep_file(scan: SweepFile) -> int:
 def read_sweep(scan: SweepFile, known_ids: Collection[int] | None = RELLIS_IDS) -> tuple[np.ndarray, np.ndarray]:
     """``points (N, 4) float32`` and ``ids (N,) uint16`` of ``scan``; ids outside ``known_ids`` are an error."""
     points = read_bin(scan.points)
-    ids = read_label(scan.labels, num_points=len(points))
+    ids = read_label(scan.labels, num_points=len(points), points_file=scan.points)
     if known_ids is not None:
         unknown = np.setdiff1d(np.unique(ids), np.asarray(sorted(known_ids)))
         if unknown.size:

@@ -21,7 +21,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ross.errors import RossDataError
-from ross.fileio import read_yaml
+from ross.fileio import read_yaml, require_dir
 from ross.options import from_mapping
 from ross.sensors.calib_yaml import Calib
 from ross.sensors.lidar import LidarSweep
@@ -104,9 +104,7 @@ class Source(ABC):
 
     def __init__(self, raw_dir: str | Path, **options: Any) -> None:
         self.options = from_mapping(self.Options, options, "source", ignore=COMMON_KEYS)
-        self.raw_dir = Path(raw_dir)
-        if not self.raw_dir.is_dir():
-            raise RossDataError(f"{self.raw_dir}: raw data folder not found")
+        self.raw_dir = require_dir(raw_dir, "raw data folder")
 
     @abstractmethod
     def sequences(self) -> list[str]:

@@ -27,7 +27,7 @@ import numpy as np
 from ross.datasets.sources import register_source
 from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossConfigError, RossDataError
-from ross.fileio import list_stamps
+from ross.fileio import stamped_files
 from ross.sensors import lidar as lidar_io
 from ross.sensors.calib_yaml import read_calib
 from ross.sensors.lidar import LidarSweep
@@ -45,23 +45,25 @@ class FolderRecording(Recording):
         if time_from_azimuth not in (None, "cw", "ccw"):
             raise RossConfigError(f"source.time_from_azimuth={time_from_azimuth!r}; expected cw, ccw or null")
         self.time_from_azimuth, self.period_us = time_from_azimuth, int(lidar_period_us)
-        self.radar_stamps = list_stamps(self.path / "radar", ".png")
-        self.lidar_stamps = list_stamps(self.path / "lidar", ".bin")
+        self.radar_stamps, self.radar_files, ignored_radar = stamped_files(self.path / "radar", ".png")
+        self.lidar_stamps, self.lidar_files, ignored_lidar = stamped_files(self.path / "lidar", ".bin")
         self.label_dir = next((self.path / d for d in ("labels", "lidar_labels") if (self.path / d).is_dir()), None)
+        label_stamps, label_files, _ = stamped_files(self.label_dir, ".label") if self.label_dir else ([], [], [])
+        self.label_files = dict(zip((int(s) for s in label_stamps), label_files))
         if len(self.radar_stamps) == 0 or len(self.lidar_stamps) == 0:
             raise RossDataError(f"{self.path}: needs radar/<t_us>.png and lidar/<t_us>.bin files "
                                 f"(found {len(self.radar_stamps)} and {len(self.lidar_stamps)})")
 
     def radar_scans(self) -> Iterator[PolarScan]:
         res, offset, enc = self.calib.radar_params()
-        for s in self.radar_stamps:
-            yield read_polar_png(self.path / "radar" / f"{s}.png", resolution_m=res, range_offset_m=offset,
+        for path in self.radar_files:
+            yield read_polar_png(path, resolution_m=res, range_offset_m=offset,
                                  encoder_size=DEFAULT_ENCODER_SIZE if enc is None else enc)
 
     def lidar_sweeps(self) -> Iterator[LidarSweep]:
-        for s in self.lidar_stamps:
-            points = lidar_io.read_bin(self.path / "lidar" / f"{s}.bin")
-            tpath = self.path / "lidar" / f"{s}.time.npy"
+        for s, path in zip(self.lidar_stamps, self.lidar_files):
+            points = lidar_io.read_bin(path)
+            tpath = path.with_name(path.name[: -len(".bin")] + ".time.npy")
             if tpath.is_file():
                 offsets = np.load(tpath).astype(np.int32)
                 if offsets.shape != (len(points),):
@@ -73,8 +75,8 @@ class FolderRecording(Recording):
             else:
                 offsets = np.zeros(len(points), dtype=np.int32)
             labels = None
-            if self.label_dir is not None and (self.label_dir / f"{s}.label").is_file():
-                labels = lidar_io.read_label(self.label_dir / f"{s}.label", num_points=len(points))
+            if int(s) in self.label_files:
+                labels = lidar_io.read_label(self.label_files[int(s)], num_points=len(points), points_file=path)
             yield LidarSweep(stamp_us=int(s), points=points, time_offset_us=offsets, labels=labels)
 
     def num_radar_scans(self) -> int:
