@@ -48,6 +48,20 @@ BUSHES = ("bush",)
 OBSTACLES = ("vehicle", "barrier", "log", "pole", "object", "building", "person", "fence", "tree", "rubble")
 
 
+#: SemanticKITTI's ids (its ``semantic-kitti.yaml`` ``labels``) as RELLIS-3D class names. Where the
+#: ontologies cut differently the nearest RELLIS-3D class is taken: ``vegetation`` (bushes, shrubs
+#: and tree crowns) -> bush, ``trunk`` -> tree, ``terrain`` (grass and soil) -> grass, road-like
+#: ground -> asphalt, ``sidewalk`` -> concrete, two-wheelers and their riders -> vehicle / person,
+#: ``moving-*`` as their static class, ``unlabeled`` and ``outlier`` -> void.
+SEMANTICKITTI_TO_RELLIS: dict[int, str] = {
+    0: "void", 1: "void", 10: "vehicle", 11: "vehicle", 13: "vehicle", 15: "vehicle", 16: "vehicle",
+    18: "vehicle", 20: "vehicle", 30: "person", 31: "person", 32: "person", 40: "asphalt", 44: "asphalt",
+    48: "concrete", 49: "dirt", 50: "building", 51: "fence", 52: "building", 60: "asphalt", 70: "bush",
+    71: "tree", 72: "grass", 80: "pole", 81: "pole", 99: "object", 252: "vehicle", 253: "person",
+    254: "person", 255: "person", 256: "vehicle", 257: "vehicle", 258: "vehicle", 259: "vehicle",
+}
+
+
 def rellis_id(name: str) -> int:
     """The RELLIS-3D id of class ``name``; a clear error for an unknown name."""
     try:

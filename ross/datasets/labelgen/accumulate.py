@@ -27,6 +27,7 @@ from ross.datasets.labelgen.vote import VoxelMap, VoxelVote
 from ross.datasets.labelgen.voxel_keys import ID_TO_INDEX, XY_OFF, Z_OFF, pack_key, reduce_pairs, vote_index, num_buckets
 from ross.datasets.sources.base import Recording
 from ross.errors import RossConfigError, RossDataError
+from ross.notices import Notice
 from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
 
@@ -99,10 +100,12 @@ def distinct_offsets(offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def sweep_pairs(scan: LidarSweep, labels: np.ndarray, trajectory: Trajectory, voxel_m: float,
                 min_range_m: float, max_range_m: float, drop_nonfinite: bool, where: str
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Deskewed world-frame (voxel, label) pairs of a sweep: ``(keys, counts, frac_sums, points_used)``.
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
+    """Deskewed world-frame (voxel, label) pairs of a sweep:
+    ``(keys, counts, frac_sums, points_used, points_nonfinite)``.
 
-    Non-finite coordinates raise :class:`RossDataError` unless ``drop_nonfinite``.
+    Non-finite coordinates raise :class:`RossDataError` unless ``drop_nonfinite`` (then they are
+    counted in ``points_nonfinite``).
     """
     uniq, inverse = distinct_offsets(scan.time_offset_us)
     poses = trajectory.at(scan.stamp_us + uniq.astype(np.int64))
@@ -117,7 +120,7 @@ def sweep_pairs(scan: LidarSweep, labels: np.ndarray, trajectory: Trajectory, vo
         raise RossDataError(f"{where}: point {bad} maps outside the voxel map's range "
                             f"(±{XY_OFF * voxel_m:.0f} m horizontally, ±{Z_OFF * voxel_m:.0f} m vertically)")
     pk, pc, ps = reduce_pairs(keys, _UNIT, frac, 4, num_buckets(len(keys)), False)
-    return pk, pc, ps, int(used)
+    return pk, pc, ps, int(used), int(nonfinite)
 
 
 class LabelledSweeps:
@@ -131,23 +134,35 @@ class LabelledSweeps:
         self.drop_nonfinite = bool(acc.get("drop_nonfinite", False))
         self.voxel_m = float(acc.get("voxel_m", 0.2))
         self.labeller = make_labeller(cfg.get("lidar_labels") or {"kind": "file"})
-        self.skipped = 0
+        self.seen = self.skipped = 0  # sweeps read, and of them outside the trajectory
+        self.points = self.nonfinite = 0  # points of the sweeps read, and of them dropped as NaN/inf
+
+    def notices(self) -> list[Notice]:
+        """The points dropped (NaN/inf coordinates, label ids outside the label set) as notices."""
+        out = []
+        if self.nonfinite:
+            out.append(Notice("dropped", self.nonfinite, "lidar points", "NaN/inf coordinates "
+                              "(accumulate.drop_nonfinite=true)", of=self.points))
+        return out + self.labeller.notices(self.points)
 
     def __call__(self) -> Iterator[tuple[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]]:
         """Yields ``((t0_us, t1_us), (pair_keys, counts, frac_sums))`` of the sweeps inside the trajectory."""
         for scan in self.rec.lidar_sweeps():
+            self.seen += 1
             where = f"sequence {self.rec.name}: lidar sweep {scan.stamp_us} us"
             if len(scan.points) == 0:
                 raise RossDataError(f"{where}: empty scan (no points)")
             labels = self.labeller(scan, where)
+            self.points += len(scan.points)
             if len(labels) != len(scan.points):
                 raise RossDataError(f"{where}: {len(labels)} labels for {len(scan.points)} points")
             span = sweep_span_us(scan)
             if not self.traj.covers(*span):
                 self.skipped += 1
                 continue
-            pk, pc, ps, used = sweep_pairs(scan, labels, self.traj, self.voxel_m, self.min_range, self.max_range,
-                                           self.drop_nonfinite, where)
+            pk, pc, ps, used, nonfinite = sweep_pairs(scan, labels, self.traj, self.voxel_m, self.min_range,
+                                                      self.max_range, self.drop_nonfinite, where)
+            self.nonfinite += nonfinite
             if used == 0 and not np.any(scan.returns()):
                 raise RossDataError(f"{where}: empty scan (no returns)")
             yield span, (pk, pc, ps)

@@ -136,8 +136,8 @@ def write_report(out_dir: Path, names: Sequence[str], summary: Mapping[str, Any]
         run = (summary.get("sequences") or {}).get(name, {})
         entry: dict[str, Any] = {"file": path.name}
         if run:
-            entry.update({key: run.get(key) for key in ("scans", "skipped_scans", "sweeps", "voxels", "seconds",
-                                                         "odometry", "wall_s")})
+            entry.update({key: run.get(key) for key in ("scans", "skipped_scans", "sweeps", "skipped_sweeps", "voxels",
+                                                         "seconds", "odometry", "wall_s", "notices")})
         if s is not None:
             entry["fidelity_cls3"] = s
             cov_num += s["covered"]

@@ -10,13 +10,15 @@ another segmentation network plugs in without touching this code.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
+from ross.datasets.labelgen.label_sets import LabelSet
 from ross.errors import RossConfigError, RossDataError
+from ross.notices import Notice
 from ross.sensors.lidar import LidarSweep
 from ross.taxonomy import check_rellis_ids
 
@@ -28,14 +30,21 @@ class PointLabeller(Protocol):
 
 
 class FileLabels:
-    """The labels stored with each sweep (``.label`` files, a bag's ``label`` field)."""
+    """The labels stored with each sweep (``.label`` files, a bag's ``label`` field), as RELLIS-3D
+    ids through their :class:`~ross.datasets.labelgen.label_sets.LabelSet`."""
+
+    def __init__(self, label_set: LabelSet | None = None) -> None:
+        self.label_set = label_set or LabelSet()
 
     def __call__(self, scan: LidarSweep, where: str) -> np.ndarray:
         if scan.labels is None:
             raise RossDataError(f"{where}: lidar sweep at {scan.stamp_us} us has no labels "
                                 "(lidar_labels=file needs .label files); use lidar_labels=model "
                                 "lidar_labels.ckpt=FILE or lidar_labels=height")
-        return scan.labels
+        return self.label_set(scan.labels, where)
+
+    def notices(self, points: int) -> list[Notice]:
+        return self.label_set.notices(points)
 
 
 class ModelLabels:
@@ -52,12 +61,16 @@ class ModelLabels:
         check_rellis_ids(labels, f"{where}: lidar model output")
         return labels.astype(np.uint16, copy=False)
 
+    def notices(self, points: int) -> list[Notice]:
+        return []
 
-def make_labeller(cfg: Mapping[str, Any]) -> Callable[[LidarSweep, str], np.ndarray]:
-    """The per-sweep label function of ``lidar_labels.kind`` (``file`` | ``model``)."""
+
+def make_labeller(cfg: Mapping[str, Any]) -> FileLabels | ModelLabels:
+    """The per-sweep label function of ``lidar_labels.kind`` (``file`` | ``model``); ``file``
+    reads ``id_map`` and ``unknown_ids`` (:mod:`ross.datasets.labelgen.label_sets`)."""
     kind = str(cfg.get("kind", "file"))
     if kind == "file":
-        return FileLabels()
+        return FileLabels(LabelSet(cfg.get("id_map"), str(cfg.get("unknown_ids", "error"))))
     if kind == "model":
         model_cfg = cfg.get("model")
         if not model_cfg or "_target_" not in model_cfg:

@@ -20,6 +20,7 @@ from ross.datasets.labelgen.trajectory import Trajectory
 from ross.datasets.sources.base import Recording, file_fingerprint
 from ross.errors import RossConfigError, RossDataError
 from ross.geometry import absolute_trajectory_error, relative_pose_error
+from ross.notices import Notice
 from ross.sensors.poses import read_kitti_poses, read_stamped_poses, read_tum_poses
 
 
@@ -80,14 +81,15 @@ def poses_file_odometry(rec: Recording, cfg: Mapping[str, Any], *, raw_dir: Path
 
 
 def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Callable[[], None] | None = None,
-                      **_: Any) -> Trajectory:
+                      notice: Callable[[Notice], None] | None = None, **_: Any) -> Trajectory:
     """KISS-ICP over the sweeps in time order.
 
     Per-point times are normalised to [0, 1] over each sweep as KISS-ICP expects; KISS-ICP
     deskews every point to the sweep's last point time, so the pose of sweep k is stamped at
     ``stamp_us + max(time_offset_us)``. Sweeps without time spread (all offsets equal) are
     registered without deskew (KISS-ICP would return NaN). The first pose is the identity
-    (world = the lidar frame at the end of the first sweep).
+    (world = the lidar frame at the end of the first sweep). The sweeps registered without deskew
+    (``deskew`` on but no time spread) are reported through ``notice``.
     """
     from kiss_icp.config import load_config
     from kiss_icp.kiss_icp import KissICP
@@ -104,6 +106,7 @@ def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Calla
     icp = KissICP(config)
     icp_nodeskew = None
     times, poses = [], []
+    no_spread = 0
     for scan in rec.lidar_sweeps():
         keep = scan.returns()
         xyz = scan.points[keep, :3].astype(np.float64)
@@ -116,6 +119,7 @@ def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Calla
             icp.register_frame(xyz, ts)
         else:
             # no time spread: register without motion compensation (same state, deskew off)
+            no_spread += config.data.deskew
             if icp_nodeskew is None:
                 icp_nodeskew = icp.preprocessor.__class__(config.data.max_range, config.data.min_range, False,
                                                           config.registration.max_num_threads)
@@ -133,6 +137,10 @@ def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Calla
             progress()
     if len(times) < 2:
         raise RossDataError(f"sequence {rec.name}: KISS-ICP needs at least two lidar sweeps, got {len(times)}")
+    if no_spread and notice is not None:
+        notice(Notice("fell back for", no_spread, "lidar sweeps", "no per-point time spread: KISS-ICP registered "
+                      "them without deskew (give per-point times, or source.time_from_azimuth for a folder)",
+                      of=len(times)))
     return Trajectory(np.asarray(times, dtype=np.int64), np.stack(poses))
 
 

@@ -29,9 +29,10 @@ from ross.datasets.labelgen.projection import ProjectionConfig, label_image, vox
 from ross.datasets.labelgen.radar_image import RadarImager, checked_radar_scans
 from ross.datasets.labelgen.trajectory import Trajectory, radar_trajectory
 from ross.datasets.labelgen.vote import VoxelMap
-from ross.datasets.labelgen.write import UNHASHED, config_hash, resample_truth, resolve_grid
+from ross.datasets.labelgen.write import config_hash, recorded_config, resample_truth, resolve_grid
 from ross.datasets.sources.base import Recording
 from ross.errors import RossDataError
+from ross.notices import Notice, few
 from ross.sensors.navtech import PolarScan
 
 Progress = Callable[[str, int, "int | None"], None]
@@ -49,6 +50,10 @@ class SequenceStats:
     voxels: int = 0
     seconds: dict[str, float] = field(default_factory=dict)
     odometry: dict[str, float] | None = None
+    notices: list[dict[str, Any]] = field(default_factory=list)  #: ross.notices.Notice.to_dict() of each
+
+    def notice(self, notice: Notice) -> None:
+        self.notices.append(notice.to_dict())
 
     def tick(self, stage: str, t0: float) -> float:
         t = time.perf_counter()
@@ -97,20 +102,22 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
     radar_traj = radar_trajectory(traj, radar_lidar_extrinsic(rec, cfg.get("source") or {}))
     t = stats.tick("odometry", t)
     sweeps = LabelledSweeps(rec, cfg, traj)
-    writer_cfg = {"hash": config_hash(cfg, rec), "labelgen": {k: v for k, v in cfg.items() if k not in UNHASHED}}
+    writer_cfg = {"hash": config_hash(cfg, rec), "labelgen": recorded_config(cfg)}
     with SequenceWriter(out_path, sequence=rec.name, size_px=stages.size_px, resolution_m=stages.resolution_m,
                         config=writer_cfg, with_truth=rec.has_truth) as writer:
         maps = _voxel_maps(rec, stages, sweeps, traj, stats, report, t)
+        skipped: list[int] = []
         for scan in checked_radar_scans(rec):
             t0_us, t1_us = int(scan.azimuth_time_us.min()), int(scan.azimuth_time_us.max())
             if not radar_traj.covers(t0_us, t1_us):
-                stats.skipped_scans += 1
+                skipped.append(scan.stamp_us)
                 continue
             _write_scan(writer, rec, scan, maps, stages, radar_traj, stats)
             report("scans", 1, rec.num_radar_scans())
         if isinstance(maps, WindowMaps):
             stats.sweeps = maps.count
-        stats.skipped_sweeps = sweeps.skipped
+        stats.skipped_scans, stats.skipped_sweeps = len(skipped), sweeps.skipped
+        _notices(stats, rec, sweeps, traj, skipped)
         if stats.scans == 0:
             raise RossDataError(
                 f"sequence {rec.name}: lidar and radar times do not overlap: no radar scan lies within the "
@@ -119,11 +126,26 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
     return stats
 
 
+def _notices(stats: SequenceStats, rec: Recording, sweeps: LabelledSweeps, traj: Trajectory,
+             skipped_scans: list[int]) -> None:
+    """Every scan, sweep and point left out, and every fallback, as notices in ``stats``."""
+    span = f"[{traj.start_us}, {traj.end_us}] us"
+    if skipped_scans:
+        stats.notice(Notice("skipped", len(skipped_scans), "radar scans",
+                            f"outside the odometry's time span {span} (scans at {few(skipped_scans)} us)",
+                            of=len(skipped_scans) + stats.scans))
+    if sweeps.skipped:
+        stats.notice(Notice("skipped", sweeps.skipped, "lidar sweeps", f"outside the odometry's time span {span}",
+                            of=sweeps.seen))
+    for notice in (*rec.notices(), *sweeps.notices()):
+        stats.notice(notice)
+
+
 def _odometry(rec: Recording, cfg: Mapping[str, Any], stats: SequenceStats, report: Progress) -> Trajectory:
     """The lidar trajectory of the configured odometry; its errors against truth in ``stats``."""
     odo_cfg = cfg.get("odometry") or {"kind": "truth"}
     traj = estimate_trajectory(rec, odo_cfg, raw_dir=Path(cfg.get("raw_dir", ".")),
-                               progress=lambda: report("odometry", 1, rec.num_lidar_sweeps()))
+                               progress=lambda: report("odometry", 1, rec.num_lidar_sweeps()), notice=stats.notice)
     truth = rec.truth_poses("lidar") if str(odo_cfg.get("kind")) != "truth" else None
     if truth is not None:
         try:

@@ -25,6 +25,7 @@ from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
 from ross.errors import RossConfigError, RossDataError
 from ross.fileio import make_dir, write_yaml
+from ross.notices import notice_lines
 from ross.parallel import Report, run_jobs
 
 LOCK_NAME = ".labels.lock"
@@ -117,6 +118,7 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
         if todo:
             summary["sequences"] = _run_all(cfg, todo)
             summary["built"] = [n for n, _ in todo]
+            print_notices(summary["sequences"])
         _write_splits(out_dir, source, names, cfg)
         report_cfg = cfg.get("report") or {}
         if report_cfg.get("enabled", True) and todo:
@@ -124,6 +126,13 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
 
             write_report(out_dir, names, summary, cfg)
     return out_dir, summary
+
+
+def print_notices(sequences: Mapping[str, Mapping[str, Any]], prog: str = "ross labels") -> None:
+    """Print every sequence's notices (skipped scans and sweeps, dropped points, fallbacks), one a line."""
+    for name, stats in sequences.items():
+        for line in notice_lines(stats.get("notices") or []):
+            print(f"{prog}: {name}: {line}", flush=True)
 
 
 def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any]:

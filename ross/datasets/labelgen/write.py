@@ -28,12 +28,28 @@ from ross.sensors.navtech import grid_coordinates, xy_to_pixel
 LABELGEN_VERSION = 1
 #: config keys that do not change the files (not hashed)
 UNHASHED = {"raw_dir", "out_dir", "workers", "progress", "report", "overwrite", "sequences", "splits", "sim"}
+#: keys added after files were first made, with their defaults: recorded and hashed only when set to
+#: something else, so that files made before them stay fresh and byte-identical
+ADDED_KEYS: dict[tuple[str, str], Any] = {
+    ("lidar_labels", "id_map"): None,
+    ("lidar_labels", "unknown_ids"): "error",
+}
+
+
+def recorded_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The part of a labels config that determines a file (hashed, and stored in its attributes)."""
+    out = {k: v for k, v in cfg.items() if k not in UNHASHED}
+    for (group, key), default in ADDED_KEYS.items():
+        node = out.get(group)
+        if isinstance(node, Mapping) and key in node and node[key] == default:
+            out[group] = {k: v for k, v in node.items() if k != key}
+    return out
 
 
 def config_hash(cfg: Mapping[str, Any], rec: Recording) -> str:
     """Hash of what determines a sequence file: the label config, the recording (its content
     fingerprint and calibrations), the odometry's trajectory files, and the versions."""
-    relevant = {k: v for k, v in cfg.items() if k not in UNHASHED}
+    relevant = recorded_config(cfg)
     calibs = [None if c is None else c.to_dict() for c in (rec.calib, rec.truth_calib)]
     used = radar_lidar_extrinsic(rec, cfg.get("source") or {}).round(9).tolist()  # a calibration file's content
     inputs = {"cfg": relevant, "rec": rec.fingerprint(), "calib": calibs, "T_radar_lidar": used,

@@ -22,6 +22,7 @@ import numpy as np
 
 from ross.errors import RossDataError
 from ross.fileio import read_yaml, require_dir
+from ross.notices import Notice
 from ross.options import from_mapping
 from ross.sensors.calib_yaml import Calib
 from ross.sensors.lidar import LidarSweep
@@ -82,6 +83,11 @@ class Recording(ABC):
     @abstractmethod
     def fingerprint(self) -> str:
         """A short string that changes when the recording's content changes (the config hash)."""
+
+    def notices(self) -> list[Notice]:
+        """What reading the recording skipped, dropped or assumed (:class:`ross.notices.Notice`),
+        complete once :meth:`radar_scans` and :meth:`lidar_sweeps` have been iterated."""
+        return []
 
 
 @dataclass(frozen=True)

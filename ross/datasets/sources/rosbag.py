@@ -14,6 +14,7 @@ from pathlib import Path
 from ross.datasets.sources import register_source
 from ross.datasets.sources.base import Recording, Source, file_fingerprint
 from ross.errors import RossDataError
+from ross.notices import Notice, few
 from ross.sensors.bag_types import BagTopics
 from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
@@ -43,6 +44,14 @@ class BagRecording(Recording):
     def fingerprint(self) -> str:
         files = [p for p in self.path.iterdir() if p.is_file()] if self.path.is_dir() else [self.path]
         return file_fingerprint(files)
+
+    def notices(self) -> list[Notice]:
+        """The incomplete radar revolutions the bag reader skipped (a recording starts and ends mid-turn)."""
+        skipped = self.bag.skipped_radar
+        if not skipped:
+            return []
+        what = few([f"{t0} us: {reason}" for t0, _, reason in skipped])
+        return [Notice("skipped", len(skipped), "radar revolutions", f"incomplete ({what})")]
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,105 @@
+"""Nothing lost silently: every skipped scan or sweep, dropped point and fallback is printed with its
+count and reason and written into labels_report.json (issue 12, item 5)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ross.cli import main as ross_main
+from ross.datasets.labelgen import pipeline as P
+from ross.datasets.labelgen.odometry import kiss_icp_odometry
+from ross.datasets.labelgen.synthetic import write_synthetic_sequence
+from ross.datasets.sources.twin import TwinRecording
+from ross.notices import Notice, few, notice_lines
+from ross.sensors import lidar as lidar_io
+from ross.sensors.poses import read_stamped_poses, write_stamped_poses
+from labelgen_fixtures import labels_config
+
+
+@pytest.fixture(scope="module")
+def raw(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("raw")
+    write_synthetic_sequence(root / "s", radar_scans=4, points_per_sweep=3000, seed=0)
+    return root
+
+
+def test_notice_line_and_few() -> None:
+    n = Notice("skipped", 1, "radar scans", "outside the odometry's time span", of=5)
+    assert n.line() == "skipped 1 of 5 radar scans: outside the odometry's time span"
+    assert notice_lines([n.to_dict(), Notice("dropped", 3, "lidar points", "why")]) == [
+        n.line(), "dropped 3 lidar points: why"]
+    assert few([1, 2, 3]) == "1, 2, 3" and few(range(5)) == "0, 1, 2, ... (5 in all)"
+
+
+def _short_trajectory(raw: Path, tmp: Path) -> tuple[Path, int, int]:
+    """The true lidar trajectory of ``s`` without its first 0.45 s: the first radar scan and a few
+    sweeps fall outside it. Returns the file and the span it covers."""
+    t, T = read_stamped_poses(raw / "s" / "truth" / "poses_lidar.txt")
+    keep = t >= t[0] + 450_000
+    path = tmp / "short.txt"
+    write_stamped_poses(path, t[keep], T[keep])
+    return path, int(t[keep][0]), int(t[keep][-1])
+
+
+def test_skipped_scans_and_sweeps_are_printed_and_reported(raw: Path, tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    path, t0, t1 = _short_trajectory(raw, tmp_path)
+    rec = TwinRecording(raw / "s")
+    first = next(iter(rec.radar_scans()))
+    sweeps = rec.num_lidar_sweeps()
+    out = tmp_path / "h5"
+    assert ross_main(["labels", "source=twin", f"raw_dir={raw}", f"out_dir={out}", "progress=false", "workers=1",
+                      "odometry=poses_file", f"odometry.path={path}", "odometry.format=stamped"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    report = json.loads((out / "labels_report.json").read_text())["sequences"]["s"]
+    n_sweeps = report["skipped_sweeps"]
+    assert report["skipped_scans"] == 1 and n_sweeps >= 4
+    want = [f"ross labels: s: skipped 1 of 4 radar scans: outside the odometry's time span [{t0}, {t1}] us "
+            f"(scans at {first.stamp_us} us)",
+            f"ross labels: s: skipped {n_sweeps} of {sweeps} lidar sweeps: outside the odometry's time span "
+            f"[{t0}, {t1}] us"]
+    assert [line for line in lines if line.startswith("ross labels: s: ")] == want
+    assert notice_lines(report["notices"]) == [w.removeprefix("ross labels: s: ") for w in want]
+    assert "ross labels: " + str(out) + ": built 1, fresh 0" in lines
+
+
+def test_nan_points_dropped_on_request_are_counted(raw: Path, tmp_path: Path) -> None:
+    seq = tmp_path / "raw" / "s"
+    shutil.copytree(raw / "s", seq)
+    stamps = sorted(int(p.stem) for p in (seq / "lidar").glob("*.bin"))
+    pts = lidar_io.read_bin(seq / "lidar" / f"{stamps[3]}.bin").copy()
+    pts[[5, 6, 7], 0] = np.nan
+    lidar_io.write_bin(seq / "lidar" / f"{stamps[3]}.bin", pts)
+    cfg = labels_config(tmp_path / "raw", tmp_path / "out")
+    cfg["accumulate"]["drop_nonfinite"] = True
+    stats = P.process_sequence(TwinRecording(seq), cfg, tmp_path / "s.h5")
+    total = sum(len(lidar_io.read_bin(p)) for p in (seq / "lidar").glob("*.bin"))
+    assert notice_lines(stats.notices) == [
+        f"dropped 3 of {total} lidar points: NaN/inf coordinates (accumulate.drop_nonfinite=true)"]
+
+
+class _Flat(TwinRecording):
+    """Sweeps without per-point times (every offset 0)."""
+
+    def lidar_sweeps(self):
+        for sweep in super().lidar_sweeps():
+            sweep.time_offset_us = np.zeros_like(sweep.time_offset_us)
+            yield sweep
+
+
+def test_kiss_icp_without_time_spread_reports_its_fallback(raw: Path) -> None:
+    rec = _Flat(raw / "s")
+    notices: list[Notice] = []
+    kiss_icp_odometry(rec, {"max_range_m": 60.0}, notice=notices.append)
+    n = rec.num_lidar_sweeps()
+    assert [x.line() for x in notices] == [
+        f"fell back for {n} of {n} lidar sweeps: no per-point time spread: KISS-ICP registered them without deskew "
+        "(give per-point times, or source.time_from_azimuth for a folder)"]
+    notices.clear()
+    kiss_icp_odometry(TwinRecording(raw / "s"), {"max_range_m": 60.0}, notice=notices.append)
+    assert notices == []
