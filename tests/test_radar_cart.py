@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from ross.cli import main as ross_main
-from ross.sensors.navtech import PolarToCartesian, read_polar_png
+from ross.sensors.navtech import PolarToCartesian
+from ross.sensors.navtech_png import read_polar_png
 from ross.sensors.twin_folder import TwinFolder
 from test_sensors_io import make_tiny_sequence
 
@@ -108,7 +109,7 @@ def test_bad_inputs(tmp_path: Path, capsys: pytest.CaptureFixture[str], kind: st
     assert _cart(str(good), str(bad), "--out-dir", str(out), "--resolution-m", "0.5", "--size-px", "32") == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(bad) in err
-    expect = {"missing": "not found", "text": "not a PNG", "rgb": "unknown polar layout", "empty_dir": "no .png"}
+    expect = {"missing": "not found", "text": "not a PNG", "rgb": "unsupported layout: a 3-channel image", "empty_dir": "no .png"}
     assert expect[kind] in err
     assert not out.exists() or not any(out.iterdir())  # nothing written for a bad batch
 

@@ -206,7 +206,8 @@ def test_radar_without_bin_size_in_calib_is_one_clear_error(tmp_path: Path) -> N
     del calib.radar["resolution_m"]
     write_yaml(path / "calib.yaml", calib.to_dict())
     seq = TwinFolder(path)
-    with pytest.raises(RossDataError, match="needs resolution_m"):
+    with pytest.raises(RossDataError, match=r"ross16 layout with \d+ range bins of unknown size; pass bin_resolution_m= "
+                                             r"\(or set radar.resolution_m in calib.yaml\)$"):
         seq.read_radar(int(seq.radar_stamps_us[0]))
 
 

@@ -14,10 +14,10 @@ from ross.sensors.navtech import (
     encode_polar_png,
     encoder_to_azimuth,
     grid_coordinates,
-    read_polar_png,
     write_polar_png,
     xy_to_pixel,
 )
+from ross.sensors.navtech_png import read_polar_png
 
 TWO_PI = 2.0 * np.pi
 
@@ -83,7 +83,7 @@ def test_ross16_roundtrip_bytes_identical(tmp_path: Path) -> None:
     write_polar_png(tmp_path / "b.png", back)
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
     assert not list(tmp_path.glob("*.tmp*"))
-    with pytest.raises(RossDataError, match="needs resolution_m"):
+    with pytest.raises(RossDataError, match="ross16 layout with 70 range bins of unknown size; pass bin_resolution_m="):
         read_polar_png(tmp_path / "a.png")
 
 

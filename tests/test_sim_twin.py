@@ -11,7 +11,8 @@ import yaml
 
 from ross.errors import RossError
 from ross.geometry import interpolate_poses, invert, to_xyz_rpy
-from ross.sensors.navtech import PolarToCartesian, encode_polar_png, read_polar_png, xy_to_pixel
+from ross.sensors.navtech import PolarToCartesian, encode_polar_png, xy_to_pixel
+from ross.sensors.navtech_png import read_polar_png
 from ross.sensors.twin_folder import TwinFolder
 from ross.sim.generator import generate, load_config
 from ross.sim.sequence import build_sequence_world, mounting_error

@@ -2,12 +2,10 @@
 
 In memory a scan is a :class:`PolarScan` (DESIGN §3): ``power[A, R]``, each azimuth with its
 own measured angle (radians, counter-clockwise from +x seen from above) and time (us).
-On disk two PNG layouts are read, one row per azimuth:
-
-* ``ross16`` (the digital twin): 16-bit; cols 0-3 the int64 timestamp as four uint16 words,
-  least significant first; col 4 the encoder count; col 5 a valid flag (65535); cols 6.. power.
-* ``oxford8`` (Oxford Radar RobotCar, Boreas): 8-bit; cols 0-7 the int64 timestamp bytes
-  (little endian); cols 8-9 the uint16 encoder; col 10 a flag; cols 11.. power.
+On disk the scans are PNGs of several layouts (the twin's ``ross16``, Oxford, Boreas,
+RADIATE), recognised by their content in :mod:`ross.sensors.navtech_png`; this module writes
+``ross16``: 16-bit, one row per azimuth; cols 0-3 the int64 timestamp as four uint16 words,
+least significant first; col 4 the encoder count; col 5 a valid flag (65535); cols 6.. power.
 
 Navtech's encoder counts clockwise; the project's azimuth is ``-2π·encoder/encoder_size``
 wrapped to [0, 2π).
@@ -45,6 +43,7 @@ class PolarScan:
         encoder: ``(A,)`` raw encoder counts (clockwise), as read or written.
         encoder_size: encoder counts per revolution.
         valid: ``(A,)`` bool per-azimuth flag as stored (informational).
+        chirp_up: ``(A,)`` bool up-chirp flag of Boreas-RT Doppler scans (None elsewhere).
     """
 
     power: np.ndarray
@@ -55,6 +54,7 @@ class PolarScan:
     encoder: np.ndarray | None = None
     encoder_size: int = DEFAULT_ENCODER_SIZE
     valid: np.ndarray | None = None
+    chirp_up: np.ndarray | None = None
 
     @property
     def stamp_us(self) -> int:
@@ -83,70 +83,6 @@ def azimuth_to_encoder(azimuth_rad: np.ndarray, encoder_size: int) -> np.ndarray
     """CCW azimuth -> clockwise encoder counts in [0, encoder_size) (rounded)."""
     counts = np.round(np.mod(-np.asarray(azimuth_rad) / (2.0 * np.pi), 1.0) * encoder_size)
     return np.mod(counts, encoder_size).astype(np.int64)
-
-
-def _read_png(path: Path) -> np.ndarray:
-    if not path.is_file():
-        raise RossDataError(f"{path}: radar scan file not found")
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise RossDataError(f"{path}: not a readable PNG image")
-    if img.ndim != 2:
-        raise RossDataError(f"{path}: expected a single-channel polar radar PNG, got shape {img.shape}")
-    return img
-
-
-def read_polar_png(
-    path: str | Path,
-    resolution_m: float | None = None,
-    range_offset_m: float = 0.0,
-    encoder_size: int = DEFAULT_ENCODER_SIZE,
-) -> PolarScan:
-    """Read a polar radar PNG in the ``ross16`` (16-bit) or ``oxford8`` (8-bit) layout.
-
-    ``resolution_m`` is required for 16-bit scans (it lives in the sequence's calib.yaml); for
-    8-bit scans it defaults to the known dataset width from the number of bins.
-    """
-    path = Path(path)
-    img = _read_png(path)
-    if img.dtype == np.uint16:
-        if img.shape[1] <= TWIN_META_COLS:
-            raise RossDataError(f"{path}: 16-bit polar PNG has {img.shape[1]} columns, no power bins")
-        words = img[:, :4].astype(np.uint64)
-        stamps = (words[:, 0] | (words[:, 1] << 16) | (words[:, 2] << 32) | (words[:, 3] << 48)).astype(np.int64)
-        encoder = img[:, 4].astype(np.int64)
-        valid = img[:, 5] == 65535
-        power = np.ascontiguousarray(img[:, TWIN_META_COLS:])
-        if resolution_m is None:
-            raise RossDataError(f"{path}: a 16-bit ross16 scan needs resolution_m (from calib.yaml)")
-    elif img.dtype == np.uint8:
-        if img.shape[1] <= OXFORD_META_COLS:
-            raise RossDataError(f"{path}: 8-bit polar PNG has {img.shape[1]} columns, no power bins")
-        meta = np.ascontiguousarray(img[:, :OXFORD_META_COLS])
-        stamps = meta[:, :8].copy().view("<i8").ravel()
-        encoder = meta[:, 8:10].copy().view("<u2").ravel().astype(np.int64)
-        valid = meta[:, 10] == 255
-        power = np.ascontiguousarray(img[:, OXFORD_META_COLS:])
-        if resolution_m is None:
-            resolution_m = KNOWN_RESOLUTIONS_M.get(power.shape[1])
-            if resolution_m is None:
-                raise RossDataError(
-                    f"{path}: unknown 8-bit layout with {power.shape[1]} bins; pass resolution_m"
-                )
-    else:
-        raise RossDataError(f"{path}: polar PNG must be 8- or 16-bit, got {img.dtype}")
-    if np.any(encoder >= encoder_size):
-        raise RossDataError(f"{path}: encoder counts up to {encoder.max()} exceed encoder_size {encoder_size}")
-    return PolarScan(
-        power=power,
-        azimuth_rad=encoder_to_azimuth(encoder, encoder_size),
-        azimuth_time_us=stamps,
-        resolution_m=float(resolution_m),
-        range_offset_m=float(range_offset_m),
-        encoder=encoder,
-        encoder_size=encoder_size,
-        valid=valid,
-    )
 
 
 def encode_polar_png(scan: PolarScan) -> np.ndarray:

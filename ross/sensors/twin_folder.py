@@ -33,11 +33,10 @@ from ross.sensors.calib_yaml import Calib, read_calib
 from ross.sensors.imu import ImuData, read_imu_csv, write_imu_csv
 from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import (
-    DEFAULT_ENCODER_SIZE,
     PolarScan,
-    read_polar_png,
     write_polar_png,
 )
+from ross.sensors.navtech_png import read_navtech_png
 from ross.sensors.poses import read_stamped_poses, write_stamped_poses
 
 META = "meta.yaml"
@@ -68,8 +67,9 @@ class TwinFolder:
     def read_radar(self, stamp_us: int) -> PolarScan:
         """The polar scan whose reference time (middle azimuth) is ``stamp_us``."""
         res, offset, enc = self.calib.radar_params()
-        return read_polar_png(self.path / "radar" / f"{stamp_us}.png", resolution_m=res, range_offset_m=offset,
-                              encoder_size=DEFAULT_ENCODER_SIZE if enc is None else enc)
+        scan, _ = read_navtech_png(self.path / "radar" / f"{stamp_us}.png", layout="ross16", calib_resolution_m=res,
+                                   calib_encoder_size=enc, range_offset_m=offset)
+        return scan
 
     def read_lidar(self, stamp_us: int, with_labels: bool = True) -> LidarSweep:
         """The lidar sweep starting at ``stamp_us``, with its per-point times and (if present) labels."""
