@@ -14,6 +14,7 @@ from ross.geometry import interpolate_poses, invert, to_xyz_rpy
 from ross.sensors.navtech import PolarToCartesian, encode_polar_png, xy_to_pixel
 from ross.sensors.navtech_png import read_polar_png
 from ross.sensors.twin_folder import TwinFolder
+from ross.sim.config import fingerprint
 from ross.sim.generator import generate, load_config
 from ross.sim.sequence import build_sequence_world, mounting_error
 from ross.taxonomy import BUSHES, GROUND, NAME_TO_ID, OBSTACLES, RELLIS_IDS
@@ -238,23 +239,68 @@ def test_resume_refuse_and_overwrite(tmp_path):
     assert not stale_bag.exists()  # not kept beside sequences it no longer matches
 
 
-def test_replay_real_warthog_trajectory(tmp_path, realdata):
-    path = realdata / "utias_warthog_offroad_radar_odom" / "grassy_t2.txt"
-    out = generate(tmp_path / "r", preset="quick", seed=0,
-                   overrides=["sequences.radar_scans=[12]", "sequences.train=1", f"trajectory.file={path}",
-                              "progress=false", "lidar.columns=512"])
-    seq = TwinFolder(out[0])
-    t, T = seq.truth_poses("base")
+def _replayed_error(seq: TwinFolder, path: Path, start_s: float) -> float:
+    """Largest distance (m) between a sequence's base positions and the file's stretch from ``start_s``."""
     from ross.sensors.poses import read_stamped_poses
 
+    t, T = seq.truth_poses("base")
     ft, fp = read_stamped_poses(path)
-    rel = (ft - ft[0]) * 1e-6
-    sel = rel <= (t[-1] - t[0]) * 1e-6
-    mine = T[:, :2, 3]
-    ref = fp[sel, :2, 3] - fp[0, :2, 3]
-    at = np.column_stack([np.interp(rel[sel], (t - t[0]) * 1e-6, mine[:, k]) for k in range(2)])
-    assert np.max(np.linalg.norm(at - ref, axis=1)) < 0.3
-    assert np.all(np.abs(np.linalg.det(T[:, :3, :3]) - 1) < 1e-6)
+    rel = (ft - ft[0]) * 1e-6 - start_s
+    sel = (rel >= 0) & (rel <= (t[-1] - t[0]) * 1e-6)
+    ref = fp[sel, :2, 3] - np.array([np.interp(0.0, rel, fp[:, k, 3]) for k in range(2)])
+    at = np.column_stack([np.interp(rel[sel], (t - t[0]) * 1e-6, T[:, k, 3]) for k in range(2)])
+    return float(np.max(np.linalg.norm(at - ref, axis=1)))
+
+
+def test_replay_real_warthog_trajectory(tmp_path, realdata, capsys):
+    """Each sequence replays its own stretch of the file, after the drive's 6.5 s standstill, and
+    meta.yaml and the console say which (issue 12, item 7)."""
+    from ross.cli import main as ross_main
+
+    path = realdata / "utias_warthog_offroad_radar_odom" / "grassy_t2.txt"
+    assert ross_main(["sim", "preset=quick", "seed=0", f"out_dir={tmp_path / 'r'}", "sequences.radar_scans=[12,12]",
+                      "sequences.train=1", f"trajectory.file={path}", "progress=false", "lidar.columns=512"]) == 0
+    out = [tmp_path / "r" / "seq_00", tmp_path / "r" / "seq_01"]
+    metas = [TwinFolder(p).meta for p in out]
+    printed = capsys.readouterr().out.splitlines()
+    for p, meta in zip(out, metas):
+        tr = meta["trajectory"]
+        assert (f"ross sim: {p.name} replays {path.resolve()} from {tr['start_s']:.2f} to {tr['end_s']:.2f} s "
+                f"({tr['start_from']})") in printed
+    span = 0.3 * 2 + 12 * 0.25 + 0.2  # lead before and after, 12 scans at 4 Hz, 0.2 s margin
+    first = metas[0]["trajectory"]
+    assert first["mode"] == "file" and first["file"] == str(path.resolve())
+    assert first["start_from"] == f"auto: {first['first_start_s']:.2f} s of standstill skipped"
+    assert 5.5 < first["first_start_s"] < 6.7 and first["start_s"] == first["first_start_s"]
+    assert metas[1]["trajectory"]["start_s"] == pytest.approx(first["start_s"] + span)
+    assert metas[0]["config"]["trajectory"]["mode"] == "file"  # the mode actually used, not the default random
+    for p, meta in zip(out, metas):
+        seq = TwinFolder(p)
+        assert _replayed_error(seq, path, meta["trajectory"]["start_s"]) < 0.3
+        t, T = seq.truth_poses("base")
+        assert np.linalg.norm(T[-1, :2, 3] - T[0, :2, 3]) > 2.0  # the vehicle drives: no standstill replayed
+        assert np.all(np.abs(np.linalg.det(T[:, :3, :3]) - 1) < 1e-6)
+
+
+def test_replay_start_and_its_errors(tmp_path, realdata):
+    path = realdata / "utias_warthog_offroad_radar_odom" / "grassy_t2.txt"
+    base = ["preset=quick", f"out_dir={tmp_path}", f"trajectory.file={path}"]
+    cfg = load_config([*base, "trajectory.start_s=20"])
+    from ross.sim.sequence import replay_window_of
+
+    w0, w1 = replay_window_of(cfg, 0), replay_window_of(cfg, 1)
+    assert (w0.start_s, w0.start_from) == (20.0, "trajectory.start_s") and w1.start_s == pytest.approx(w0.end_s)
+    with pytest.raises(RossError) as e:
+        load_config([*base, "trajectory.start_s=185"])
+    assert str(e.value) == (f"{path}: trajectory lasts 189.4 s; sequence 1 needs 187.8 to 190.6 s (replay from "
+                            "185.0 s, after 2.8 s of earlier sequences): ask for fewer radar scans or sequences, or an "
+                            "earlier trajectory.start_s")
+    with pytest.raises(RossError, match="trajectory.start_s=-1: expected seconds >= 0 or auto"):
+        load_config([*base, "trajectory.start_s=-1"])
+    with pytest.raises(RossError, match="trajectory.mode=stops and trajectory.file are exclusive"):
+        load_config([*base, "trajectory.mode=stops"])
+    planned = fingerprint(load_config(["preset=quick", f"out_dir={tmp_path}"]))
+    assert "start_s" not in planned["trajectory"] and planned["trajectory"]["mode"] == "random"
 
 
 def test_calib_scene_reflectors_stand_out(tmp_path):

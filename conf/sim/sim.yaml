@@ -37,6 +37,8 @@ world:
 trajectory:
   mode: random         # random | stops | file (file is implied by trajectory.file)
   file: null           # stamped t_us + 3x4 file to replay (positions used; heading from motion)
+  start_s: auto        # file replay: seconds into the file where seq_00 starts (auto = after its standstill);
+                       # each further sequence replays the stretch after the one before it
   speed_min_mps: 1.0
   speed_max_mps: 4.0
   turn_rate: 0.3

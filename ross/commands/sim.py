@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 
+from ross.sensors.twin_folder import META, TwinFolder
 from ross.sim.generator import load_config, run
 
 
@@ -17,4 +18,9 @@ def main(argv: list[str]) -> int:
     t0 = time.perf_counter()
     paths = run(cfg)
     print(f"ross sim: {len(paths)} sequences in {cfg.out_dir} ({time.perf_counter() - t0:.1f} s)")
+    for path in paths:  # a replayed file: which stretch each sequence drove
+        replay = (TwinFolder(path).meta.get("trajectory") or {}) if (path / META).is_file() else {}
+        if replay.get("mode") == "file":
+            print(f"ross sim: {path.name} replays {replay['file']} from {replay['start_s']:.2f} to "
+                  f"{replay['end_s']:.2f} s ({replay['start_from']})")
     return 0

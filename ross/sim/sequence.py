@@ -19,7 +19,7 @@ from ross.sensors.twin_folder import TwinFolderWriter
 from ross.sim.imu import simulate_imu
 from ross.sim.lidar import LidarModel, simulate_sweep
 from ross.sim.radar import RadarModel, simulate_scan
-from ross.sim.trajectory import base_poses, plan_random, plan_replay, plan_stops
+from ross.sim.trajectory import ReplayWindow, base_poses, plan_random, plan_replay, plan_stops, replay_window
 from ross.sim.truth import truth_label
 from ross.sim.world import World, build_world
 
@@ -91,10 +91,27 @@ def sequence_start_us(cfg: Any, seed: int, index: int) -> int:
     return int(cfg.start_epoch_us) + int(seed) * 3_600_000_000 + index * 100_000_000_000
 
 
-def plan(cfg: Any, t_us: np.ndarray, rng: np.random.Generator):
+def sequence_span_us(cfg: Any, index: int) -> float:
+    """How long sequence ``index`` lasts (us): its radar scans and the lead time before and after."""
+    radar_period = 1e6 / float(cfg.radar.rate_hz)
+    return float(cfg.trajectory.lead_s) * 2e6 + int(cfg.sequences.radar_scans[index]) * radar_period + 2e5
+
+
+def replay_window_of(cfg: Any, index: int) -> ReplayWindow | None:
+    """The stretch of ``trajectory.file`` that sequence ``index`` replays (None without a file):
+    from ``trajectory.start_s`` (``auto``: after the file's standstill), after the stretches of the
+    sequences before it, so that no two sequences replay the same drive."""
+    tr = cfg.trajectory
+    if tr.file is None:
+        return None
+    offset_s = sum(sequence_span_us(cfg, j) for j in range(index)) * 1e-6
+    return replay_window(tr.file, tr.get("start_s", "auto"), offset_s, sequence_span_us(cfg, index) * 1e-6, index)
+
+
+def plan(cfg: Any, t_us: np.ndarray, rng: np.random.Generator, index: int = 0):
     tr = cfg.trajectory
     if tr.file is not None:
-        return plan_replay(tr.file, t_us)
+        return plan_replay(tr.file, t_us, replay_window_of(cfg, index).start_s)
     if tr.mode == "stops":
         return plan_stops(tr, t_us)
     return plan_random(rng, tr, t_us)
@@ -103,13 +120,11 @@ def plan(cfg: Any, t_us: np.ndarray, rng: np.random.Generator):
 def build_sequence_world(cfg: Any, seed: int, index: int) -> tuple[World, np.ndarray, np.ndarray, np.random.Generator]:
     """``(world, dense t_us, T_world_base, rng)`` of sequence ``index`` (deterministic)."""
     rng = np.random.default_rng([int(seed), index])
-    n_scans = int(cfg.sequences.radar_scans[index])
-    radar_period = 1e6 / float(cfg.radar.rate_hz)
     dt = int(round(1e6 / float(cfg.trajectory.pose_rate_hz)))
     t0 = sequence_start_us(cfg, seed, index)
-    span = float(cfg.trajectory.lead_s) * 2e6 + n_scans * radar_period + 2e5
+    span = sequence_span_us(cfg, index)
     t_us = t0 + np.arange(0, int(span) + dt, dt, dtype=np.int64)
-    motion = plan(cfg, t_us, rng)
+    motion = plan(cfg, t_us, rng, index)
     wcfg = cfg.world.copy()
     if not bool(cfg.world.scene_fixed):
         scenes = list(cfg.sequences.scenes)
@@ -167,5 +182,8 @@ def write_sequence(cfg: Any, seed: int, index: int, path: Path, meta: dict[str, 
         writer.write_lidar(simulate_sweep(world, lidar, t_us, T_wl, int(start), rng))
         done += 1
         progress(done, total)
+    window = replay_window_of(cfg, index)
+    if window is not None:  # the mode and file actually used, and this sequence's stretch of it
+        meta = dict(meta, trajectory=window.to_meta())
     writer.finish(dict(meta, scene=world.scene_type, radar_scans=n_scans, lidar_sweeps=len(lidar_starts)))
     return path

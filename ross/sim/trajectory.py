@@ -107,22 +107,86 @@ def plan_stops(cfg: Any, t_us: np.ndarray) -> PlanarMotion:
     return PlanarMotion(t_us=t_us, xy=xy, heading=gaussian_filter1d(heading, 0.3 / dt, mode="nearest"))
 
 
-def plan_replay(path: str | Path, t_us: np.ndarray) -> PlanarMotion:
+#: a replayed file "moves" once the vehicle is this far from its first position (m) ...
+STANDSTILL_MOVE_M = 0.2
+#: ... and its automatic start is this long before that (s): the stretch opens as it drives off
+STANDSTILL_LEAD_S = 0.5
+
+
+@dataclass(frozen=True)
+class ReplayWindow:
+    """The stretch of a trajectory file one sequence replays (seconds from the file's first pose)."""
+
+    file: str
+    start_s: float
+    end_s: float
+    first_s: float  #: where the replay of sequence 0 starts (start_s, or the end of the standstill)
+    start_from: str  #: "trajectory.start_s" or "auto: ..." (what was skipped)
+
+    def to_meta(self) -> dict[str, Any]:
+        """What ``meta.yaml`` records under ``trajectory``: the mode and file actually used, and the stretch."""
+        return {"mode": "file", "file": self.file, "start_s": round(self.start_s, 6), "end_s": round(self.end_s, 6),
+                "first_start_s": round(self.first_s, 6), "start_from": self.start_from}
+
+
+def standstill_s(rel_s: np.ndarray, xy: np.ndarray) -> float:
+    """Seconds of standstill at the start of a trajectory: until it has moved :data:`STANDSTILL_MOVE_M`
+    from its first position, less :data:`STANDSTILL_LEAD_S` (0 when it moves at once or never)."""
+    moved = np.linalg.norm(xy - xy[0], axis=1) > STANDSTILL_MOVE_M
+    if not moved.any():
+        return 0.0
+    return max(0.0, float(rel_s[int(np.argmax(moved))]) - STANDSTILL_LEAD_S)
+
+
+def replay_window(path: str | Path, start_s: float | str | None, offset_s: float, duration_s: float,
+                  index: int = 0) -> ReplayWindow:
+    """The stretch ``[first + offset_s, + duration_s]`` of a stamped trajectory file.
+
+    ``start_s``: seconds into the file where sequence 0 starts; ``"auto"`` (or None) skips the
+    standstill at the file's start (:func:`standstill_s`). Sequence ``i`` passes as ``offset_s`` the
+    durations of the sequences before it, so every sequence replays a different stretch. A file
+    too short for the stretch is an error naming the sequence (``index``) and by how much.
+    """
+    path = Path(path)
+    ft, poses = read_stamped_poses(path)
+    if len(ft) < 4:
+        raise RossDataError(f"{path}: a replayed trajectory needs at least 4 poses, got {len(ft)}")
+    rel = (ft - ft[0]) * 1e-6
+    if start_s is None or start_s == "auto":
+        first = standstill_s(rel, poses[:, :2, 3])
+        start_from = f"auto: {first:.2f} s of standstill skipped" if first > 0 else "auto: no standstill at the start"
+    else:
+        first, start_from = float(start_s), "trajectory.start_s"
+        if not 0 <= first < rel[-1]:
+            raise RossConfigError(f"trajectory.start_s={start_s!r}: expected 0 <= start_s < {rel[-1]:.1f} "
+                                  f"(the length of {path} in s) or auto")
+    start = first + offset_s
+    if start + duration_s > rel[-1]:
+        raise RossDataError(
+            f"{path}: trajectory lasts {rel[-1]:.1f} s; sequence {index} needs {start:.1f} to {start + duration_s:.1f} s "
+            f"(replay from {first:.1f} s, after {offset_s:.1f} s of earlier sequences): ask for fewer radar scans "
+            "or sequences, or an earlier trajectory.start_s"
+        )
+    return ReplayWindow(str(path.resolve()), start, start + duration_s, first, start_from)
+
+
+def plan_replay(path: str | Path, t_us: np.ndarray, start_s: float = 0.0) -> PlanarMotion:
     """Replay a stamped 3x4 trajectory file's planar positions on the dense times ``t_us``.
 
     Only the positions are used (the UTIAS Warthog files hold reflections, det = -1): the
-    heading comes from the smoothed direction of motion; the file's own start time is mapped
-    onto ``t_us[0]``. The file must span the requested duration.
+    heading comes from the smoothed direction of motion; the file's time ``start_s`` (seconds
+    after its first pose; :func:`replay_window`) is mapped onto ``t_us[0]``, where the replayed
+    position is the origin. The file must span the requested duration.
     """
     path = Path(path)
     ft, poses = read_stamped_poses(path)
     if len(ft) < 4:
         raise RossDataError(f"{path}: a replayed trajectory needs at least 4 poses, got {len(ft)}")
     rel_file = (ft - ft[0]) * 1e-6
-    rel = (t_us - t_us[0]) * 1e-6
+    rel = (t_us - t_us[0]) * 1e-6 + float(start_s)
     if rel[-1] > rel_file[-1]:
         raise RossDataError(
-            f"{path}: trajectory lasts {rel_file[-1]:.1f} s, the sequence needs {rel[-1]:.1f} s "
+            f"{path}: trajectory lasts {rel_file[-1]:.1f} s, the sequence needs {rel[0]:.1f} to {rel[-1]:.1f} s "
             "(ask for fewer radar scans)"
         )
     xy = poses[:, :2, 3] - poses[0, :2, 3]
@@ -130,7 +194,8 @@ def plan_replay(path: str | Path, t_us: np.ndarray) -> PlanarMotion:
     if np.any(step > 30.0):
         raise RossDataError(f"{path}: implausible speed {step.max():.1f} m/s between poses")
     xy_s = gaussian_filter1d(xy, 1.0, axis=0, mode="nearest")
-    dense = CubicSpline(rel_file, xy_s, axis=0)(rel)
+    spline = CubicSpline(rel_file, xy_s, axis=0)
+    dense = spline(rel) - (spline(rel[0]) if start_s else 0.0)
     dt = float(np.median(np.diff(rel)))
     return PlanarMotion(t_us=t_us, xy=dense, heading=_heading_from_motion(dense, dt, 0.25 / dt))
 
