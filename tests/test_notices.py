@@ -63,8 +63,11 @@ def test_skipped_scans_and_sweeps_are_printed_and_reported(raw: Path, tmp_path: 
             f"(scans at {first.stamp_us} us)",
             f"ross labels: s: skipped {n_sweeps} of {sweeps} lidar sweeps: outside the odometry's time span "
             f"[{t0}, {t1}] us"]
-    assert [line for line in lines if line.startswith("ross labels: s: ")] == want
-    assert notice_lines(report["notices"]) == [w.removeprefix("ross labels: s: ") for w in want]
+    read = f"ross labels: s: read {len(read_stamped_poses(path)[0])} odometry poses: {path} (stamped) as T_world_lidar; " \
+           "poses of the lidar"
+    assert [line for line in lines if line.startswith("ross labels: s: ") and " odometry " not in line] == want
+    assert read in lines and any(x.startswith("ross labels: s: odometry poses_file against the truth: ATE ") for x in lines)
+    assert notice_lines(report["notices"]) == [w.removeprefix("ross labels: s: ") for w in [read, *want]]
     assert "ross labels: " + str(out) + ": built 1, fresh 0" in lines
 
 

@@ -2,8 +2,9 @@
 
 :class:`BagReader` decodes radar azimuth messages into scans
 (:func:`ross.sensors.azimuth_messages.assemble_scans`), ``PointCloud2`` into sweeps
-(:mod:`ross.sensors.pointcloud2`) and ``sensor_msgs/msg/Imu`` into
-:class:`~ross.sensors.imu.ImuData`.
+(:mod:`ross.sensors.pointcloud2`), ``sensor_msgs/msg/Imu`` into
+:class:`~ross.sensors.imu.ImuData` and ``nav_msgs/msg/Odometry`` (FAST-LIO2's output) into an
+:class:`OdometryTrack`.
 
 Calibration: a reader looks for, in order: the ``calib`` argument, ``<bag>/calib.yaml`` (bag
 folder, where :func:`ross.sensors.bag_writer.write_sequence_bag` puts it), ``<stem>.calib.yaml``
@@ -15,22 +16,36 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import closing
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rosbags.highlevel import AnyReader
+from scipy.spatial.transform import Rotation
 
 from ross.errors import RossDataError
 from ross.sensors.azimuth_messages import assemble_scans
-from ross.sensors.bag_types import IMU_MSGTYPE, POINTCLOUD2_MSGTYPE, BagTopics, stamp_ns, typestore
+from ross.sensors.bag_types import IMU_MSGTYPE, ODOMETRY_MSGTYPE, POINTCLOUD2_MSGTYPE, BagTopics, stamp_ns, typestore
 from ross.sensors.calib_yaml import Calib, read_calib
 from ross.sensors.imu import ImuData
 from ross.sensors.lidar import LidarSweep
 from ross.sensors.navtech import PolarScan
 from ross.sensors.pointcloud2 import pointcloud2_to_lidar_sweep
 
-__all__ = ["BagReader"]
+__all__ = ["BagReader", "OdometryTrack"]
+
+
+@dataclass(frozen=True)
+class OdometryTrack:
+    """The poses of an odometry topic: ``T_<frame_id>_<child_frame_id> (N, 4, 4)`` at ``t_us (N,)``."""
+
+    t_us: np.ndarray
+    poses: np.ndarray
+    frame_id: str
+    child_frame_id: str
+    duplicates: int = 0  #: messages dropped for repeating an earlier stamp
+    frame_pairs: int = 1  #: distinct (frame_id, child_frame_id) pairs seen
 
 
 def _find_calib(path: Path) -> Path | None:
@@ -114,6 +129,43 @@ class BagReader:
             raise RossDataError(f"{self.path}: no lidar topic configured")
         for t_ns, msg in self._messages(self.topics.lidar):
             yield pointcloud2_to_lidar_sweep(msg, f"{self.path}: {self.topics.lidar} at {t_ns} ns")
+
+    def odometry(self, topic: str) -> OdometryTrack:
+        """The poses of a ``nav_msgs/msg/Odometry`` topic (FAST-LIO2's ``/Odometry``), by header stamp.
+
+        Each message is ``T_<frame_id>_<child_frame_id>``: position and orientation of the child
+        frame (FAST-LIO2: ``body``, its IMU) in the odometry's world (``camera_init``). Messages of
+        equal stamps keep the first; the poses come sorted by time.
+        """
+        if topic not in self.bag_topics:
+            have = ", ".join(f"{t} ({m})" for t, m in sorted(self.bag_topics.items())) or "none"
+            raise RossDataError(f"{self.path}: bag has no odometry topic {topic}; topics in the bag: {have}")
+        if self.bag_topics[topic] != ODOMETRY_MSGTYPE:
+            raise RossDataError(f"{self.path}: topic {topic} has type {self.bag_topics[topic]}, expected "
+                                f"{ODOMETRY_MSGTYPE}")
+        t, rows, frames = [], [], set()
+        for _, msg in self._messages(topic):
+            p, q = msg.pose.pose.position, msg.pose.pose.orientation
+            t.append(stamp_ns(msg.header) // 1000)
+            rows.append((p.x, p.y, p.z, q.x, q.y, q.z, q.w))
+            frames.add((msg.header.frame_id, msg.child_frame_id))
+        if len(t) < 2:
+            raise RossDataError(f"{self.path}: odometry topic {topic} holds {len(t)} messages; a trajectory needs 2")
+        t_us = np.asarray(t, dtype=np.int64)
+        order = np.argsort(t_us, kind="stable")
+        t_us, data = t_us[order], np.asarray(rows, dtype=np.float64)[order]
+        keep = np.concatenate([[True], np.diff(t_us) > 0])
+        poses = np.tile(np.eye(4), (int(keep.sum()), 1, 1))
+        quat = data[keep, 3:7]
+        norm = np.linalg.norm(quat, axis=1)
+        if np.any(~np.isfinite(data[keep])) or np.any(np.abs(norm - 1.0) > 1e-3):
+            raise RossDataError(f"{self.path}: odometry topic {topic} holds non-finite positions or orientations "
+                                "that are not unit quaternions")
+        poses[:, :3, :3] = Rotation.from_quat(quat / norm[:, None]).as_matrix()
+        poses[:, :3, 3] = data[keep, :3]
+        frame_id, child = sorted(frames)[0]
+        return OdometryTrack(t_us[keep], poses, frame_id, child, duplicates=int((~keep).sum()),
+                             frame_pairs=len(frames))
 
     def imu(self) -> ImuData:
         """All IMU samples (header stamps, us), sorted by time."""

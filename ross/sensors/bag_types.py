@@ -6,7 +6,8 @@ Default topics (:class:`BagTopics`): ``/ouster/points`` (``sensor_msgs/msg/Point
 rad/s, linear_acceleration in m/s², orientation unknown: ``orientation_covariance[0] = -1``),
 ``/navtech/fft_data`` (one message per azimuth, see :mod:`ross.sensors.azimuth_messages`).
 
-Standard types: ``sensor_msgs/msg/PointCloud2`` (Ouster fields), ``sensor_msgs/msg/Imu``.
+Standard types: ``sensor_msgs/msg/PointCloud2`` (Ouster fields), ``sensor_msgs/msg/Imu``,
+``nav_msgs/msg/Odometry`` (read only: an odometry's poses, e.g. FAST-LIO2's ``/Odometry``).
 Custom type, registered with ``get_types_from_msg`` + ``typestore.register``:
 
 ``ross_navtech_msgs/msg/RadarFftData16`` — one azimuth of a Navtech radar, with the field layout
@@ -45,6 +46,7 @@ uint16[] data
 """
 POINTCLOUD2_MSGTYPE = "sensor_msgs/msg/PointCloud2"
 IMU_MSGTYPE = "sensor_msgs/msg/Imu"
+ODOMETRY_MSGTYPE = "nav_msgs/msg/Odometry"
 
 # sensor_msgs/PointField datatypes -> numpy scalar types
 POINTFIELD_DTYPES: dict[int, str] = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}

@@ -2,9 +2,15 @@
 
 * ``truth``: the twin's ``truth/poses_lidar.txt``.
 * ``poses_file``: a KITTI (12 floats per line; times from a list, or the sweeps' stamps), TUM
-  (``t_s tx ty tz qx qy qz qw``) or stamped (``t_us`` + 12) trajectory, e.g. FAST-LIO2's output.
+  (``t_s tx ty tz qx qy qz qw``; e.g. FAST-LIO2's ``/Odometry`` saved by ``evo_traj``) or stamped
+  (``t_us`` + 12) trajectory.
+* ``odometry_topic``: the ``nav_msgs/Odometry`` messages of a ROS 1 / ROS 2 bag (FAST-LIO2
+  publishes ``/Odometry``: ``T_camera_init_body``, ``body`` being its IMU frame).
 * ``kiss_icp``: KISS-ICP on the recording's sweeps, deskewing with the real per-point times.
 
+A file's or topic's poses are of one frame (``frame``): ``lidar``, ``imu`` (= ``body``, FAST-LIO2's)
+or ``radar``; they are moved onto the lidar with ``T_<frame>_lidar`` (``extrinsic``: the recording's
+calib.yaml by default, ``T_imu_lidar`` or ``T_radar_lidar``; or a 4x4 list, or a calibration file).
 Every back-end returns a :class:`~ross.datasets.labelgen.trajectory.Trajectory` of the *lidar* frame.
 """
 
@@ -19,7 +25,7 @@ import numpy as np
 from ross.datasets.labelgen.trajectory import Trajectory
 from ross.datasets.sources.base import Recording, file_fingerprint
 from ross.errors import RossConfigError, RossDataError
-from ross.geometry import absolute_trajectory_error, relative_pose_error
+from ross.geometry import absolute_trajectory_error, relative_pose_error, require_rigid
 from ross.notices import Notice
 from ross.sensors.poses import read_kitti_poses, read_stamped_poses, read_tum_poses
 
@@ -38,20 +44,64 @@ def _expand(pattern: str, rec: Recording, raw_dir: Path) -> Path:
 
 
 def odometry_files_fingerprint(rec: Recording, cfg: Mapping[str, Any], raw_dir: Path) -> str | None:
-    """Fingerprint of the trajectory files a ``poses_file`` odometry reads (None for other kinds)."""
-    if cfg.get("kind") != "poses_file":
+    """Fingerprint of the trajectory files a ``poses_file`` or ``odometry_topic`` odometry reads
+    (None for other kinds)."""
+    if cfg.get("kind") not in ("poses_file", "odometry_topic"):
         return None
-    paths = [_expand(cfg[k], rec, raw_dir) for k in ("path", "times") if cfg.get(k)]
-    return file_fingerprint([p for p in paths if p.is_file()]) + f"-{sum(p.is_file() for p in paths)}"
+    keys = ("path", "times", "bag") + (("extrinsic",) if isinstance(cfg.get("extrinsic"), str) else ())
+    # (odometry_topic without a bag reads the recording's own, which its fingerprint covers)
+    paths = [_expand(cfg[k], rec, raw_dir) for k in keys if cfg.get(k)]
+    files = [f for p in paths for f in (sorted(q for q in p.iterdir() if q.is_file()) if p.is_dir() else [p])]
+    return file_fingerprint([p for p in files if p.is_file()]) + f"-{sum(p.exists() for p in paths)}"
 
 
-def poses_file_odometry(rec: Recording, cfg: Mapping[str, Any], *, raw_dir: Path, **_: Any) -> Trajectory:
+#: the frames a trajectory file or topic can be of, and the calib.yaml extrinsic that moves them onto the lidar
+FRAMES = {"lidar": None, "imu": "T_imu_lidar", "body": "T_imu_lidar", "radar": "T_radar_lidar"}
+
+
+def frame_to_lidar(rec: Recording, cfg: Mapping[str, Any], raw_dir: Path) -> tuple[str, np.ndarray, str]:
+    """``(frame, T_<frame>_lidar, where it came from)`` of an odometry config's ``frame`` / ``extrinsic``."""
+    frame = str(cfg.get("frame", "lidar"))
+    if frame not in FRAMES:
+        raise RossConfigError(f"odometry.frame={frame!r}; expected {', '.join(FRAMES)} (body = FAST-LIO2's IMU frame)")
+    given = cfg.get("extrinsic")
+    name = "T_imu_lidar" if frame in ("imu", "body") else f"T_{frame}_lidar"
+    where = f"sequence {rec.name}: odometry.extrinsic"
+    if given is not None and frame == "lidar":
+        raise RossConfigError(f"{where}: frame=lidar needs no extrinsic; set odometry.frame to what the poses are of")
+    if isinstance(given, str):
+        from ross.calib.files import extrinsic, read_transforms
+
+        path = _expand(given, rec, raw_dir)
+        tf = read_transforms(path)
+        try:
+            return frame, extrinsic(tf, frame, "lidar", str(path)), f"{name} from {path}"
+        except RossDataError:
+            return frame, extrinsic(tf, "imu" if frame == "body" else frame, "lidar", str(path)), f"{name} from {path}"
+    if given is not None:
+        try:
+            T = np.asarray(given, dtype=np.float64).reshape(4, 4)
+        except (TypeError, ValueError):
+            raise RossConfigError(f"{where}: expected a 4x4 list T_{frame}_lidar or the path of a calibration file, "
+                                  f"got {given!r}") from None
+        return frame, require_rigid(T, where), f"T_{frame}_lidar from odometry.extrinsic"
+    if FRAMES[frame] is None:
+        return frame, np.eye(4), "poses of the lidar"
+    T = getattr(rec.calib, FRAMES[frame])
+    if T is None:
+        raise RossDataError(f"sequence {rec.name}: odometry.frame={frame} needs {FRAMES[frame]} in the calib.yaml "
+                            f"or odometry.extrinsic=<4x4 T_{frame}_lidar or a calibration file>")
+    return frame, np.asarray(T, dtype=np.float64), f"{name} from calib.yaml"
+
+
+def poses_file_odometry(rec: Recording, cfg: Mapping[str, Any], *, raw_dir: Path,
+                        notice: Callable[[Notice], None] | None = None, **_: Any) -> Trajectory:
     """A trajectory file per sequence (``path`` with ``{raw_dir}``/``{sequence}`` placeholders).
 
     ``format``: ``kitti`` | ``tum`` | ``stamped``. KITTI poses get their times from ``times``
     (a file of one time per line, seconds) or, when null, from the sweeps' start stamps.
-    ``frame``: ``lidar`` (poses are T_world_lidar) or ``radar`` (T_world_radar; converted with
-    the nominal T_radar_lidar).
+    ``frame``: what the poses are of (``lidar``, ``imu`` / ``body``, ``radar``), moved onto the
+    lidar by :func:`frame_to_lidar`.
     """
     path = _expand(cfg["path"], rec, raw_dir)
     fmt = str(cfg.get("format", "kitti"))
@@ -72,12 +122,45 @@ def poses_file_odometry(rec: Recording, cfg: Mapping[str, Any], *, raw_dir: Path
         t_us, poses = read_stamped_poses(path)
     else:
         raise RossConfigError(f"odometry.format={fmt!r}; expected kitti, tum or stamped")
-    frame = str(cfg.get("frame", "lidar"))
-    if frame == "radar":
-        poses = poses @ rec.calib.T_radar_lidar
-    elif frame != "lidar":
-        raise RossConfigError(f"odometry.frame={frame!r}; expected lidar or radar")
-    return Trajectory(t_us, poses)
+    return _on_lidar(rec, cfg, raw_dir, t_us, poses, f"{path} ({fmt})", notice)
+
+
+def _on_lidar(rec: Recording, cfg: Mapping[str, Any], raw_dir: Path, t_us: np.ndarray, poses: np.ndarray,
+              what: str, notice: Callable[[Notice], None] | None) -> Trajectory:
+    """``T_world_lidar = T_world_<frame> @ T_<frame>_lidar`` of poses read from ``what``, with a
+    notice of how they were read."""
+    frame, T_frame_lidar, how = frame_to_lidar(rec, cfg, raw_dir)
+    if notice is not None:
+        notice(Notice("read", len(t_us), "odometry poses", f"{what} as T_world_{frame}; {how}"))
+    return Trajectory(t_us, poses @ T_frame_lidar)
+
+
+def odometry_topic_odometry(rec: Recording, cfg: Mapping[str, Any], *, raw_dir: Path,
+                            notice: Callable[[Notice], None] | None = None, **_: Any) -> Trajectory:
+    """The ``nav_msgs/Odometry`` topic ``topic`` (FAST-LIO2: ``/Odometry``) of a ROS 1 / ROS 2 bag.
+
+    ``bag``: null = the recording's own bag (``source=rosbag``), else a path with ``{raw_dir}`` /
+    ``{sequence}`` placeholders. ``frame`` (FAST-LIO2: ``body``, its IMU) and ``extrinsic`` as for
+    :func:`poses_file_odometry`.
+    """
+    from ross.sensors.bag_reader import BagReader
+    from ross.sensors.bag_types import BagTopics
+
+    topic = str(cfg.get("topic") or "/Odometry")
+    if cfg.get("bag"):
+        path = _expand(cfg["bag"], rec, raw_dir)
+    elif getattr(rec, "bag", None) is not None:
+        path = rec.bag.path
+    else:
+        raise RossConfigError(f"sequence {rec.name}: odometry=odometry_topic needs odometry.bag=<bag path, "
+                              "{raw_dir}/{sequence} placeholders> (the recording is not a bag)")
+    track = BagReader(path, topics=BagTopics(lidar=None, imu=None, radar=None)).odometry(topic)
+    what = f"{topic} of {path} (nav_msgs/Odometry, {track.frame_id} -> {track.child_frame_id})"
+    if track.frame_pairs > 1:
+        raise RossDataError(f"{path}: odometry topic {topic} mixes {track.frame_pairs} frame_id / child_frame_id pairs")
+    if track.duplicates and notice is not None:
+        notice(Notice("skipped", track.duplicates, "odometry messages", f"{topic}: stamp of an earlier message"))
+    return _on_lidar(rec, cfg, raw_dir, track.t_us, track.poses, what, notice)
 
 
 def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Callable[[], None] | None = None,
@@ -147,6 +230,7 @@ def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Calla
 ODOMETRY: dict[str, Callable[..., Trajectory]] = {
     "truth": truth_odometry,
     "poses_file": poses_file_odometry,
+    "odometry_topic": odometry_topic_odometry,
     "kiss_icp": kiss_icp_odometry,
 }
 

@@ -118,7 +118,7 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
         if todo:
             summary["sequences"] = _run_all(cfg, todo)
             summary["built"] = [n for n, _ in todo]
-            print_notices(summary["sequences"])
+            print_notices(summary["sequences"], str((cfg.get("odometry") or {}).get("kind", "")))
         _write_splits(out_dir, source, names, cfg)
         report_cfg = cfg.get("report") or {}
         if report_cfg.get("enabled", True) and todo:
@@ -128,11 +128,19 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
     return out_dir, summary
 
 
-def print_notices(sequences: Mapping[str, Mapping[str, Any]], prog: str = "ross labels") -> None:
-    """Print every sequence's notices (skipped scans and sweeps, dropped points, fallbacks), one a line."""
+def print_notices(sequences: Mapping[str, Mapping[str, Any]], odometry: str = "", prog: str = "ross labels") -> None:
+    """Print every sequence's notices (skipped scans and sweeps, dropped points, fallbacks, how
+    inputs were read) and its odometry's errors against the truth, one a line."""
     for name, stats in sequences.items():
         for line in notice_lines(stats.get("notices") or []):
             print(f"{prog}: {name}: {line}", flush=True)
+        errors = stats.get("odometry")
+        if errors and "error" in errors:
+            print(f"{prog}: {name}: odometry {odometry} not scored against the truth: {errors['error']}", flush=True)
+        elif errors:
+            print(f"{prog}: {name}: odometry {odometry} against the truth: ATE {errors['ate_m']:.3f} m, RPE "
+                  f"{errors['rpe_trans_m']:.3f} m / {errors['rpe_rot_deg']:.2f} deg per {errors['rpe_delta_s']:.1f} s "
+                  f"({errors['poses']} poses over {errors['length_m']:.1f} m)", flush=True)
 
 
 def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any]:
