@@ -106,3 +106,43 @@ def test_kiss_icp_without_time_spread_reports_its_fallback(raw: Path) -> None:
     notices.clear()
     kiss_icp_odometry(TwinRecording(raw / "s"), {"max_range_m": 60.0}, notice=notices.append)
     assert notices == []
+
+
+def test_incomplete_bag_revolutions_are_reported(tmp_path: Path) -> None:
+    """A real bag starts and ends mid-turn: the revolutions left out are a notice of the bag's recording."""
+    from rosbags.rosbag2 import Writer as Writer2
+
+    from ross.datasets.sources.rosbag import BagRecording
+    from ross.sensors.bag_types import NAVTECH_MSGTYPE, BagTopics, typestore
+    from ross.sensors.bag_writer import iter_sequence_messages
+    from ross.sensors.twin_folder import TwinFolder
+    from test_sensors_io import make_tiny_sequence
+
+    seq = TwinFolder(make_tiny_sequence(tmp_path / "seq0"))
+    store = typestore(2)
+    msgs = list(iter_sequence_messages(seq, topics=BagTopics(lidar=None, imu=None), store=store))[25:-10]
+    bag = tmp_path / "partial"
+    with Writer2(bag, version=9) as writer:
+        conn = writer.add_connection("/navtech/fft_data", NAVTECH_MSGTYPE, typestore=store)
+        for _, msgtype, t_ns, msg in msgs:
+            writer.write(conn, t_ns, store.serialize_cdr(msg, msgtype))
+    shutil.copy(seq.path / "calib.yaml", bag / "calib.yaml")
+    rec = BagRecording(bag, topics=BagTopics(lidar=None, imu=None))
+    assert rec.notices() == []
+    list(rec.radar_scans())
+    (first, n1, why1), (last, n2, why2) = rec.bag.skipped_radar
+    assert notice_lines(rec.notices()) == [f"skipped 2 radar revolutions: incomplete ({first} us: {why1}, {last} us: {why2})"]
+
+
+def test_label_files_without_a_sweep_are_reported(raw: Path, tmp_path: Path) -> None:
+    from ross.datasets.sources.folder import FolderRecording
+
+    seq = tmp_path / "s"
+    for sub, dst in (("radar", "radar"), ("lidar", "lidar"), ("lidar_labels", "labels")):
+        shutil.copytree(raw / "s" / sub, seq / dst)
+    shutil.copy(raw / "s" / "calib.yaml", seq / "calib.yaml")
+    n = len(list((seq / "labels").glob("*.label")))
+    (seq / "labels" / "1700000009000000.label").write_bytes(b"")
+    rec = FolderRecording(seq)
+    assert notice_lines(rec.notices()) == [
+        f"skipped 1 of {n + 1} label files: no lidar/<t_us>.bin of their stamp (1700000009000000)"]
