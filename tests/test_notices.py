@@ -131,7 +131,11 @@ def test_incomplete_bag_revolutions_are_reported(tmp_path: Path) -> None:
     assert rec.notices() == []
     list(rec.radar_scans())
     (first, n1, why1), (last, n2, why2) = rec.bag.skipped_radar
-    assert notice_lines(rec.notices()) == [f"skipped 2 radar revolutions: incomplete ({first} us: {why1}, {last} us: {why2})"]
+    res = seq.calib.radar["resolution_m"]
+    assert notice_lines(rec.notices()) == [
+        f"skipped 2 radar revolutions: incomplete ({first} us: {why1}, {last} us: {why2})",
+        f"read 1 radar scans: {len(seq.read_radar(int(seq.radar_stamps_us[1])).power[0])} bins of {res:g} m "
+        "(calib.yaml radar.resolution_m), encoder_size 5600 (calib.yaml radar.encoder_size)"]
 
 
 def test_label_files_without_a_sweep_are_reported(raw: Path, tmp_path: Path) -> None:

@@ -7,6 +7,7 @@ clouds' ``label`` field (twin exports) or a model; there is no truth in a bag.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +37,10 @@ class BagRecording(Recording):
         self.calib = self.bag.calib
 
     def radar_scans(self) -> Iterator[PolarScan]:
-        return self.bag.radar_scans()
+        self._read: Counter[tuple[int, float, int]] = Counter()
+        for scan in self.bag.radar_scans():
+            self._read[(scan.num_bins, scan.resolution_m, scan.encoder_size)] += 1
+            yield scan
 
     def lidar_sweeps(self) -> Iterator[LidarSweep]:
         return self.bag.lidar_sweeps()
@@ -46,12 +50,22 @@ class BagRecording(Recording):
         return file_fingerprint(files)
 
     def notices(self) -> list[Notice]:
-        """The incomplete radar revolutions the bag reader skipped (a recording starts and ends mid-turn)."""
+        """The incomplete radar revolutions the bag reader skipped (a recording starts and ends mid-turn),
+        and the bin and encoder sizes the scans were read with, and whence."""
+        out = []
         skipped = self.bag.skipped_radar
-        if not skipped:
-            return []
-        what = few([f"{t0} us: {reason}" for t0, _, reason in skipped])
-        return [Notice("skipped", len(skipped), "radar revolutions", f"incomplete ({what})")]
+        if skipped:
+            what = few([f"{t0} us: {reason}" for t0, _, reason in skipped])
+            out.append(Notice("skipped", len(skipped), "radar revolutions", f"incomplete ({what})"))
+        res_calib, _, enc_calib = self.calib.radar_params()
+        for (bins, res, enc), n in getattr(self, "_read", {}).items():
+            res_from = ("option source.resolution_m" if self.bag.resolution_m is not None else
+                        "calib.yaml radar.resolution_m" if res_calib is not None else f"known for {bins} bins")
+            enc_from = "calib.yaml radar.encoder_size" if enc_calib is not None else \
+                "from the messages' angle, else Navtech's 5600"
+            out.append(Notice("read", n, "radar scans", f"{bins} bins of {res:g} m ({res_from}), "
+                              f"encoder_size {enc} ({enc_from})"))
+        return out
 
 
 @dataclass(frozen=True)
