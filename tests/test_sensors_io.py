@@ -104,7 +104,7 @@ def test_label_instance_bits_masked_and_roundtrip(tmp_path: Path) -> None:
     raw = (np.arange(10, dtype=np.uint32) << 16) | np.arange(10, dtype=np.uint32)
     raw.tofile(tmp_path / "a.label")
     np.testing.assert_array_equal(lidar_io.read_label(tmp_path / "a.label"), np.arange(10))
-    with pytest.raises(RossDataError, match="10 labels for 11 points"):
+    with pytest.raises(RossDataError, match=r"a.label: 10 labels \(40 bytes\) for 11 points$"):
         lidar_io.read_label(tmp_path / "a.label", num_points=11)
     (tmp_path / "bad.bin").write_bytes(b"\0" * 10)
     with pytest.raises(RossDataError, match="bad.bin"):
@@ -206,7 +206,8 @@ def test_radar_without_bin_size_in_calib_is_one_clear_error(tmp_path: Path) -> N
     del calib.radar["resolution_m"]
     write_yaml(path / "calib.yaml", calib.to_dict())
     seq = TwinFolder(path)
-    with pytest.raises(RossDataError, match="needs resolution_m"):
+    with pytest.raises(RossDataError, match=r"ross16 layout with \d+ range bins of unknown size; pass bin_resolution_m= "
+                                             r"\(or set radar.resolution_m in calib.yaml\)$"):
         seq.read_radar(int(seq.radar_stamps_us[0]))
 
 

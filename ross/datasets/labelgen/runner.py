@@ -24,7 +24,8 @@ from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
 from ross.errors import RossConfigError, RossDataError
-from ross.fileio import write_yaml
+from ross.fileio import make_dir, write_yaml
+from ross.notices import notice_lines
 from ross.parallel import Report, run_jobs
 
 LOCK_NAME = ".labels.lock"
@@ -54,7 +55,7 @@ def is_fresh(path: Path, expected_hash: str) -> bool:
 @contextmanager
 def folder_lock(folder: Path) -> Iterator[None]:
     """An exclusive advisory lock on ``folder`` (a second run waits, then finds fresh files)."""
-    folder.mkdir(parents=True, exist_ok=True)
+    make_dir(folder, "out_dir")
     with open(folder / LOCK_NAME, "w") as f:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -117,6 +118,7 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
         if todo:
             summary["sequences"] = _run_all(cfg, todo)
             summary["built"] = [n for n, _ in todo]
+            print_notices(summary["sequences"], str((cfg.get("odometry") or {}).get("kind", "")))
         _write_splits(out_dir, source, names, cfg)
         report_cfg = cfg.get("report") or {}
         if report_cfg.get("enabled", True) and todo:
@@ -124,6 +126,21 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
 
             write_report(out_dir, names, summary, cfg)
     return out_dir, summary
+
+
+def print_notices(sequences: Mapping[str, Mapping[str, Any]], odometry: str = "", prog: str = "ross labels") -> None:
+    """Print every sequence's notices (skipped scans and sweeps, dropped points, fallbacks, how
+    inputs were read) and its odometry's errors against the truth, one a line."""
+    for name, stats in sequences.items():
+        for line in notice_lines(stats.get("notices") or []):
+            print(f"{prog}: {name}: {line}", flush=True)
+        errors = stats.get("odometry")
+        if errors and "error" in errors:
+            print(f"{prog}: {name}: odometry {odometry} not scored against the truth: {errors['error']}", flush=True)
+        elif errors:
+            print(f"{prog}: {name}: odometry {odometry} against the truth: ATE {errors['ate_m']:.3f} m, RPE "
+                  f"{errors['rpe_trans_m']:.3f} m / {errors['rpe_rot_deg']:.2f} deg per {errors['rpe_delta_s']:.1f} s "
+                  f"({errors['poses']} poses over {errors['length_m']:.1f} m)", flush=True)
 
 
 def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any]:
