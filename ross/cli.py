@@ -13,6 +13,9 @@ from ross.errors import RossError
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "train": ("ross.commands.train", "train a radar segmentation model (train.py's Hydra overrides)"),
+    "eval": ("ross.commands.eval", "evaluate a checkpoint (eval.py's Hydra overrides)"),
+    "train-lidar": ("ross.commands.train_lidar", "train the LIDAR segmentation network (train_lidar.py's overrides)"),
     "classes": ("ross.commands.classes", "print a class configuration's RELLIS-3D remap"),
     "report": ("ross.analysis.report", "the paper's results table from results.json files"),
     "sim": ("ross.commands.sim", "generate digital-twin sequences (Hydra overrides)"),
@@ -27,7 +30,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 
 def usage() -> str:
     lines = ["usage: ross <subcommand> [args...]", "", "subcommands:"]
-    lines += [f"  {name:<11} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
+    lines += [f"  {name:<12} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
     return "\n".join(lines)
 
 

@@ -1,16 +1,45 @@
-"""Where the Hydra configs live, OmegaConf resolvers, and composing a config outside ``@hydra.main``."""
+"""Where the Hydra configs live, OmegaConf resolvers, and composing a config outside ``@hydra.main``.
+
+The configs are the repository's ``conf/``; a wheel ships the same files inside the package as
+``ross/conf/`` (``setup.py`` maps ``conf/`` to the package ``ross.conf``). :data:`CONF_DIR` is the
+checkout's folder when ``ross`` is imported from a source checkout (editable install, or
+``PYTHONPATH``), else the installed package's. A user's own config folder is added with Hydra's
+search path: ``hydra.searchpath=[file:///abs/dir]`` on any command line (its groups and options
+join the project's, e.g. ``dir/model/my_net.yaml`` -> ``model=my_net``).
+"""
 
 from __future__ import annotations
 
 import inspect
+import os
 from pathlib import Path
 from typing import Any
 
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-#: The project's Hydra config folder (``conf/`` at the repository root; editable install).
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+_PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+def _checkout_root() -> Path | None:
+    """The repository root when ``ross`` is imported from a source checkout (``conf/`` and
+    ``pyproject.toml`` beside the package), else None (an installed wheel)."""
+    root = _PACKAGE_DIR.parent
+    if (root / "conf" / "train.yaml").is_file() and (root / "pyproject.toml").is_file():
+        return root
+    return None
+
+
+#: The source checkout's root, or None when ``ross`` runs from an installed wheel.
+CHECKOUT_ROOT: Path | None = _checkout_root()
+#: The project's Hydra config folder: ``<checkout>/conf``, or ``ross/conf`` inside an installed wheel.
+CONF_DIR: Path = CHECKOUT_ROOT / "conf" if CHECKOUT_ROOT is not None else _PACKAGE_DIR / "conf"
+
+
+def project_root() -> Path:
+    """Where ``paths.root_dir`` (``${ross_root:}``) points: the checkout's root, or the current
+    folder for an installed package (its ``data/`` and ``outputs/`` go there)."""
+    return CHECKOUT_ROOT if CHECKOUT_ROOT is not None else Path(os.getcwd())
 
 
 _hydra_version = tuple(int(p) for p in hydra.__version__.split(".")[:2])
@@ -26,11 +55,11 @@ def _register(name: str, resolver: Any) -> None:
 
 
 def register_resolvers() -> None:
-    """Register ``${len:list}`` and ``${ross_root:}`` (the repository root); idempotent."""
+    """Register ``${len:list}`` and ``${ross_root:}`` (:func:`project_root`); idempotent."""
     if not OmegaConf.has_resolver("len"):
         _register("len", lambda x: len(x))
     if not OmegaConf.has_resolver("ross_root"):
-        _register("ross_root", lambda: str(CONF_DIR.parent))
+        _register("ross_root", lambda: str(project_root()))
 
 
 def config_root(config_name: str) -> Path:

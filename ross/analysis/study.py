@@ -32,11 +32,11 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from ross.config import CONF_DIR
+from ross.config import CONF_DIR, project_root
 from ross.errors import RossConfigError
 from ross.fileio import read_yaml, write_text
 
-ROOT = CONF_DIR.parent
+ROOT = project_root()  # the checkout (experiments/paper runs train.py there)
 #: the six configurations of Table 1, in its order: name -> (input, classes)
 CONFIGS: dict[str, tuple[str, str]] = {
     "ch1cls3": ("ch1", "cls3"), "ch3cls3": ("ch3", "cls3"),

@@ -24,8 +24,9 @@ def presets() -> list[str]:
 
 def load_config(overrides: Sequence[str]) -> DictConfig:
     """Compose ``conf/sim/sim.yaml`` with Hydra overrides; a clear error for bad ones."""
+    own_folder = any(o.startswith("hydra.searchpath=") for o in overrides)  # may hold more presets
     for o in overrides:
-        if o.startswith("preset=") and o.split("=", 1)[1] not in presets():
+        if o.startswith("preset=") and not own_folder and o.split("=", 1)[1] not in presets():
             raise RossConfigError(f"unknown preset {o.split('=', 1)[1]!r}; expected one of {presets()}")
     try:
         cfg = compose("sim", list(overrides))
