@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from hydra.utils import instantiate
+from omegaconf import OmegaConf
 
 from ross.config import CONF_DIR, HYDRA_VERSION_BASE, compose
 
@@ -113,17 +114,43 @@ def test_optimizer_and_scheduler_are_partials(optimizer: str, scheduler: str) ->
         assert not cfg.scheduler
 
 
-def test_optuna_sweep_config() -> None:
+def _compose_sweep(overrides: list[str]):
+    """``train`` with ``hparams_search=optuna`` and Hydra's node (the sweeper's settings)."""
+    pytest.importorskip("hydra_plugins.hydra_optuna_sweeper",
+                        reason="the sweep extra is not installed (pip install -e '.[sweep]')")
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
 
     from ross.config import register_resolvers
 
     register_resolvers()
+    GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONF_DIR), **HYDRA_VERSION_BASE):
-        cfg = hydra_compose("train", ["hparams_search=optuna", "data.root=/d"], return_hydra_config=True)
+        return hydra_compose("train", ["hparams_search=optuna", "data.root=/d", *overrides], return_hydra_config=True)
+
+
+def test_optuna_sweep_config() -> None:
+    cfg = _compose_sweep([])
     assert cfg.optimized_metric == "val/mIoU"
     assert cfg.hydra.sweeper.direction == "maximize" and "optimizer.lr" in cfg.hydra.sweeper.params
+
+
+def _sample(space: str) -> str:
+    """A value of an Optuna sweeper search space: ``interval(a, b)`` -> ``a``, ``choice(x, ...)`` -> ``x``."""
+    inner = space[space.index("(") + 1: space.rindex(")")]
+    return inner.split(",")[0].strip()
+
+
+@pytest.mark.parametrize("optimizer", sorted(p.stem for p in (CONF_DIR / "optimizer").glob("*.yaml")))
+def test_every_sweep_parameter_overrides_every_optimizer_config(optimizer: str) -> None:
+    """Each trial composes the config with one value per searched key: a key that an optimizer
+    config lacks ("Could not override 'optimizer.momentum'") fails every trial of the sweep."""
+    params = dict(_compose_sweep([f"optimizer={optimizer}"]).hydra.sweeper.params)
+    trial = [f"{key}={_sample(str(space))}" for key, space in params.items()]
+    cfg = _compose_sweep([f"optimizer={optimizer}", *trial])  # raises as a trial would
+    for key, value in zip(params, trial):
+        assert float(OmegaConf.select(cfg, key)) == float(value.split("=", 1)[1]), key
 
 
 def test_each_program_has_its_own_config_root_and_groups() -> None:

@@ -29,10 +29,13 @@ def test_six_run_multirun_and_report(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert rows == ["Ch1Cls3", "Ch3Cls3", "Ch1Cls2-1", "Ch3Cls2-1", "Ch1Cls2-2", "Ch3Cls2-2"]
 
 
-def test_optuna_two_trials(tmp_path: Path) -> None:
+@pytest.mark.parametrize("optimizer", ["adamw", "sgd"])
+def test_optuna_two_trials(tmp_path: Path, optimizer: str) -> None:
+    pytest.importorskip("hydra_plugins.hydra_optuna_sweeper",
+                        reason="the sweep extra is not installed (pip install -e '.[sweep]')")
     data = make_data(tmp_path / "h5")
     sweep = tmp_path / "optuna"
-    res = run_script("train.py", ["hparams_search=optuna", "hydra.sweeper.n_trials=2",
+    res = run_script("train.py", ["hparams_search=optuna", f"optimizer={optimizer}", "hydra.sweeper.n_trials=2",
                                   "hydra.sweeper.sampler.n_startup_trials=2", *tiny_overrides(data),
                                   f"hydra.sweep.dir={sweep}", f"paths.log_dir={tmp_path / 'logs'}"])
     assert res.returncode == 0, res.stderr[-4000:]
