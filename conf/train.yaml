@@ -16,7 +16,7 @@ defaults:
   - hydra: default
   # a paper configuration (ch1cls3 ... ch3cls2_2): python train.py experiment=ch3cls3
   - experiment: null
-  # python train.py hparams_search=optuna
+  # python train.py -m hparams_search=optuna
   - hparams_search: null
   # machine-specific settings, not versioned (conf/local/default.yaml)
   - optional local: default

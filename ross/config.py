@@ -42,10 +42,11 @@ def project_root() -> Path:
     return CHECKOUT_ROOT if CHECKOUT_ROOT is not None else Path(os.getcwd())
 
 
-_hydra_version = tuple(int(p) for p in hydra.__version__.split(".")[:2])
+#: Hydra's (major, minor)
+HYDRA_VERSION: tuple[int, ...] = tuple(int(p) for p in hydra.__version__.split(".")[:2])
 #: ``version_base`` for ``hydra.main`` / ``initialize_config_dir``: Hydra 1.4 deprecates the
 #: argument (its defaults are 1.3's), Hydra 1.3 warns when it is missing.
-HYDRA_VERSION_BASE: dict[str, str] = {} if _hydra_version >= (1, 4) else {"version_base": "1.3"}
+HYDRA_VERSION_BASE: dict[str, str] = {} if HYDRA_VERSION >= (1, 4) else {"version_base": "1.3"}
 
 
 def _register(name: str, resolver: Any) -> None:

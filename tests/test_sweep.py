@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from ross.cli import main as ross_main
+from ross.config import HYDRA_VERSION
 from train_fixtures import make_data, run_script, tiny_overrides
 
 pytestmark = pytest.mark.slow
@@ -33,9 +34,11 @@ def test_six_run_multirun_and_report(tmp_path: Path, capsys: pytest.CaptureFixtu
 def test_optuna_two_trials(tmp_path: Path, optimizer: str) -> None:
     pytest.importorskip("hydra_plugins.hydra_optuna_sweeper",
                         reason="the sweep extra is not installed (pip install -e '.[sweep]')")
+    if HYDRA_VERSION >= (1, 4):
+        pytest.skip("hydra-optuna-sweeper 1.3.0 does not run under Hydra 1.4 (the sweep extra pins hydra-core<1.4)")
     data = make_data(tmp_path / "h5")
     sweep = tmp_path / "optuna"
-    res = run_script("train.py", ["hparams_search=optuna", f"optimizer={optimizer}", "hydra.sweeper.n_trials=2",
+    res = run_script("train.py", ["-m", "hparams_search=optuna", f"optimizer={optimizer}", "hydra.sweeper.n_trials=2",
                                   "hydra.sweeper.sampler.n_startup_trials=2", *tiny_overrides(data),
                                   f"hydra.sweep.dir={sweep}", f"paths.log_dir={tmp_path / 'logs'}"])
     assert res.returncode == 0, res.stderr[-4000:]

@@ -1,12 +1,12 @@
 # @package _global_
-# python train.py hparams_search=optuna [hydra.sweeper.n_trials=N]: maximises val/mIoU
+# python train.py -m hparams_search=optuna [hydra.sweeper.n_trials=N]: maximises val/mIoU
+# (-m on the command line: Hydra 1.4 refuses a run mode set by a config group)
 defaults:
   - override /hydra/sweeper: optuna
 
 optimized_metric: val/mIoU
 
 hydra:
-  mode: MULTIRUN
   sweeper:
     _target_: hydra_plugins.hydra_optuna_sweeper.optuna_sweeper.OptunaSweeper
     storage: null

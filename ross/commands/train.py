@@ -1,5 +1,5 @@
 """``ross train [key=value ...]``: train a radar segmentation model; ``python train.py`` with the
-same overrides (``experiment=ch3cls3``, ``-m input=ch1,ch3``, ``hparams_search=optuna`` ...)."""
+same overrides (``experiment=ch3cls3``, ``-m input=ch1,ch3``, ``-m hparams_search=optuna`` ...)."""
 
 from __future__ import annotations
 
