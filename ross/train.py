@@ -7,6 +7,7 @@ composed config.
 
 from __future__ import annotations
 
+import inspect
 import logging
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,9 @@ from ross.evaluate import build_task, save_evaluation
 from ross.utils.instantiate import instantiate, instantiate_dict
 
 log = logging.getLogger(__name__)
+
+#: Lightning reads checkpoints (resume, validate the best) tensors-only: never unpickles code
+WEIGHTS_ONLY: dict[str, bool] = {"weights_only": True} if "weights_only" in inspect.signature(L.Trainer.fit).parameters else {}
 
 
 def resolve_ckpt_path(cfg: DictConfig) -> str | None:
@@ -36,16 +40,32 @@ def resolve_ckpt_path(cfg: DictConfig) -> str | None:
         path = Path(str(value)).expanduser()
         if not path.is_file():
             raise RossConfigError(f"ckpt_path={value}: checkpoint file not found")
-        return str(path)
+        return check_resume_checkpoint(str(path), cfg)
     own = Path(cfg.paths.output_dir) / "checkpoints" / "last.ckpt"
     if own.is_file():
-        return str(own)
+        return check_resume_checkpoint(str(own), cfg)
     root = Path(cfg.paths.log_dir) / str(cfg.task_name)
     name = str(cfg.name)
     found = [p for p in root.glob("**/checkpoints/last.ckpt") if p.parent.parent.name.endswith(f"_{name}")]
     if not found:
         raise RossConfigError(f"ckpt_path=last: no earlier run of {name!r} with checkpoints/last.ckpt below {root}")
-    return str(max(found, key=lambda p: p.stat().st_mtime))
+    return check_resume_checkpoint(str(max(found, key=lambda p: p.stat().st_mtime)), cfg)
+
+
+def check_resume_checkpoint(path: str, cfg: DictConfig) -> str:
+    """``path`` if it is a tensors-only Lightning checkpoint of a task with ``cfg``'s classes, else one
+    :class:`RossConfigError` (a pickle with code, another file, other classes) before Lightning reads it."""
+    from ross.evaluate import check_checkpoint_classes
+    from ross.models.segmentation import read_checkpoint
+
+    ckpt = read_checkpoint(path)
+    if not isinstance(ckpt, dict) or "state_dict" not in ckpt or "loops" not in ckpt:
+        raise RossConfigError(f"ckpt_path={path}: not a Lightning training checkpoint (no state_dict/loops): "
+                              "give a run's checkpoints/last.ckpt")
+    names = cfg.get("classes", {}).get("names") if "classes" in cfg else None
+    if names is not None:
+        check_checkpoint_classes(path, ckpt, list(names))
+    return path
 
 
 def best_checkpoint(trainer: L.Trainer) -> str | None:
@@ -81,7 +101,7 @@ def fit_and_validate(cfg: DictConfig, datamodule: L.LightningDataModule, task: L
 
     resume = resolve_ckpt_path(cfg)
     if cfg.get("train", True):
-        trainer.fit(task, datamodule=datamodule, ckpt_path=resume)
+        trainer.fit(task, datamodule=datamodule, ckpt_path=resume, **WEIGHTS_ONLY)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
 
     objects: dict[str, Any] = {"cfg": cfg, "datamodule": datamodule, "task": task, "trainer": trainer}
@@ -90,7 +110,7 @@ def fit_and_validate(cfg: DictConfig, datamodule: L.LightningDataModule, task: L
         ckpt = best_checkpoint(trainer) if cfg.get("train", True) else resume
         if ckpt is None:
             log.warning("no checkpoint was saved: validating the current weights")
-        trainer.validate(task, datamodule=datamodule, ckpt_path=ckpt)
+        trainer.validate(task, datamodule=datamodule, ckpt_path=ckpt, **WEIGHTS_ONLY)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
         objects["checkpoint"] = ckpt
         if trainer.is_global_zero and "val" in task.confusion:
@@ -101,8 +121,23 @@ def fit_and_validate(cfg: DictConfig, datamodule: L.LightningDataModule, task: L
 
 def main(cfg: DictConfig) -> float | None:
     """Hydra task function: train, then return ``cfg.optimized_metric`` for a sweeper."""
+    check_sweep_mode()
     metrics, _ = train(cfg)
     return optimized_metric(cfg, metrics)
+
+
+def check_sweep_mode() -> None:
+    """A search space (``hparams_search=...``) without ``-m`` would train once and sweep nothing:
+    an error saying to add ``-m``."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not HydraConfig.initialized():
+        return
+    hc = HydraConfig.get()
+    search = hc.runtime.choices.get("hparams_search")
+    if search not in (None, "null") and hc.mode == RunMode.RUN:
+        raise RossConfigError(f"hparams_search={search} is a sweep: add -m (python train.py -m hparams_search={search} ...)")
 
 
 def optimized_metric(cfg: DictConfig, metrics: dict[str, float]) -> float | None:
