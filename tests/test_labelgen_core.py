@@ -120,6 +120,44 @@ def test_one_voxel_lands_on_the_design_pixel_through_the_extrinsics():
     assert valid.sum() == 5 and np.all(label[valid] == 4)
 
 
+def test_per_azimuth_pose_labels_a_moving_scan_where_its_azimuths_saw_the_objects():
+    """Driving +x at 20 m/s, a scan's azimuths are measured from poses up to 2.5 m apart. The
+    uncompensated radar image shows each object where the azimuth that pointed at it saw it:
+    per-azimuth poses put the labels there; the stamp pose alone misses most of them."""
+    size, res, speed = 128, 0.25, 20.0
+    scan = _scan(azimuths=400, bins=300, res=0.175)
+    traj = Trajectory(np.array([T0 - 10**6, T0 + 10**6]),
+                      np.stack([from_xyz_rpy(-speed, 0, 0, 0, 0, 0), from_xyz_rpy(speed, 0, 0, 0, 0, 0)]))
+    bearings = np.radians(np.arange(0, 360, 15) + 7.0)  # 24 posts on a 12 m ring about the stamp pose
+    posts = np.stack([12 * np.cos(bearings), 12 * np.sin(bearings), np.zeros_like(bearings)], axis=1)
+    posts = (np.floor(posts / 0.2) + 0.5) * 0.2  # voxel centres
+    vmap = voxel_vote(posts, np.full(len(posts), 4), 0.2)
+    # where each post appears in the as-measured image, by brute force over the azimuths
+    T_inv = invert(traj.at(scan.azimuth_time_us))  # (A, 4, 4)
+    seen = np.einsum("aij,pj->pai", T_inv[:, :3, :], np.c_[posts, np.ones(len(posts))])  # (P, A, 3)
+    miss = np.abs(np.mod(np.arctan2(seen[..., 1], seen[..., 0]) - scan.azimuth_rad + np.pi, 2 * np.pi) - np.pi)
+    expected = seen[np.arange(len(posts)), np.argmin(miss, axis=1)]  # (P, 3) in the azimuth's own frame
+    from ross.sensors.navtech import xy_to_pixel
+
+    rows, cols = xy_to_pixel(expected[:, 0], expected[:, 1], size, res)
+    cfg = ProjectionConfig(rule="majority")
+    hits = {}
+    for per_azimuth in (True, False):
+        pts, lab = voxels_in_radar_frame(vmap, scan, traj, size, res, per_azimuth_pose=per_azimuth)
+        assert len(pts) == len(posts) and np.all(lab == 4)
+        if per_azimuth:  # each voxel in the frame of an azimuth that sees it (its bearing from the stamp
+            # pose picks it: a few azimuth steps of 12.5 mm from the brute-force one)
+            order = np.argsort(np.arctan2(pts[:, 1], pts[:, 0]))
+            ref = np.argsort(np.arctan2(expected[:, 1], expected[:, 0]))
+            assert np.abs(pts[order, :2] - expected[ref, :2]).max() < 0.15
+        label, valid = label_image(pts, lab, size, res, cfg, None)
+        tree = np.pad(valid & (label == 4), 1)
+        # a post is labelled where its return is when a tree pixel lies within one pixel of it
+        hits[per_azimuth] = np.mean([tree[r:r + 3, c:c + 3].any() for r, c in zip(rows, cols)])
+    assert hits[True] == 1.0
+    assert hits[False] < 0.35, hits  # measurably worse: most posts land pixels away from their returns
+
+
 def test_rules_choose_differently_in_one_column():
     # one pixel column: grass at the ground, a bush voxel, and canopy (tree) high above the beam
     size, res = 16, 0.5
