@@ -23,6 +23,7 @@ from ross.datasets.labelgen.write import config_hash
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.datasets.sources.twin import TwinRecording
 from ross.errors import RossConfigError, RossDataError
+from ross.sensors.bag_writer import write_sequence_bag  # rosbags is a hard dependency: imported, never skipped
 from ross.fileio import write_yaml
 from labelgen_fixtures import labels_config as _cfg
 
@@ -160,9 +161,8 @@ def test_a_killed_run_leaves_nothing_half_written_and_resumes(raw, tmp_path, mon
 
 
 def test_a_bag_of_a_sequence_gives_the_folders_labels(raw, tmp_path):
-    rosbag = pytest.importorskip("ross.sensors.bag_writer")
     bags = tmp_path / "bags"
-    rosbag.write_sequence_bag(raw / "seq_a", bags / "seq_a")
+    write_sequence_bag(raw / "seq_a", bags / "seq_a")
     folder_out, _ = generate_labels(_cfg(raw, tmp_path / "from_folder", sequences=["seq_a"]))
     # the bag has no truth: give the grid and the folder's trajectory (KITTI + times)
     rec = TwinRecording(raw / "seq_a")
@@ -183,9 +183,8 @@ def test_a_bag_of_a_sequence_gives_the_folders_labels(raw, tmp_path):
 
 
 def test_a_bag_without_the_topics_asked_for(raw, tmp_path):
-    rosbag = pytest.importorskip("ross.sensors.bag_writer")
     bags = tmp_path / "bags"
-    rosbag.write_sequence_bag(raw / "seq_a", bags / "seq_a")
+    write_sequence_bag(raw / "seq_a", bags / "seq_a")
     cfg = _cfg(bags, tmp_path / "out", source={"kind": "rosbag", "topics": {"lidar": "/os1/points"}},
                grid={"size_px": 64, "resolution_m": 0.5})
     with pytest.raises(RossDataError, match="lacks the topics asked for: lidar=/os1/points"):
