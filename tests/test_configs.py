@@ -66,12 +66,36 @@ def test_train_defaults() -> None:
     assert cfg.paths.data_dir.endswith("/data") and cfg.paths.root_dir == str(CONF_DIR.parent)
 
 
-@pytest.mark.parametrize("trainer", ["default", "cpu", "gpu", "ddp"], ids=lambda t: f"trainer-{t}")
-def test_trainer_configs_compose(trainer: str) -> None:
-    cfg = compose("train", [f"trainer={trainer}", "data.root=/d"])
+#: each trainer config's settings that make it what it is (the default's length, the CPU's
+#: determinism, the GPU's mixed precision, DDP's processes and sampler)
+TRAINERS = {
+    "default": {"accelerator": "auto", "devices": 1, "precision": "32-true", "max_steps": 300, "max_epochs": -1,
+                "val_check_interval": 100, "num_sanity_val_steps": 0, "deterministic": "warn",
+                "default_root_dir": "/runs/x"},
+    "cpu": {"accelerator": "cpu", "devices": 1, "precision": "32-true", "deterministic": True, "max_steps": 300},
+    "gpu": {"accelerator": "gpu", "devices": 1, "precision": "16-mixed", "max_steps": 300},
+    "ddp": {"strategy": "ddp", "accelerator": "auto", "devices": 2, "sync_batchnorm": False,
+            "use_distributed_sampler": True, "precision": "32-true"},
+}
+
+
+def test_every_trainer_config_is_in_the_table() -> None:
+    assert {p.stem for p in (CONF_DIR / "trainer").glob("*.yaml")} == set(TRAINERS)
+
+
+@pytest.mark.parametrize("trainer", sorted(TRAINERS), ids=lambda t: f"trainer-{t}")
+def test_trainer_configs_compose_with_their_settings(trainer: str) -> None:
+    import inspect
+
+    import lightning as L
+
+    cfg = compose("train", [f"trainer={trainer}", "data.root=/d", "paths.output_dir=/runs/x"])
     assert cfg.trainer._target_ == "lightning.pytorch.trainer.Trainer"
-    if trainer == "ddp":
-        assert cfg.trainer.strategy == "ddp" and cfg.trainer.devices == 2 and cfg.trainer.strategy == "ddp"
+    for key, value in TRAINERS[trainer].items():
+        assert cfg.trainer[key] == value, f"trainer={trainer}: {key}={cfg.trainer[key]!r}, expected {value!r}"
+    # every key is a Trainer argument (a misspelt one fails only when the trainer is built, maybe on a GPU node)
+    accepted = set(inspect.signature(L.Trainer.__init__).parameters)
+    assert set(cfg.trainer) - {"_target_"} <= accepted, set(cfg.trainer) - {"_target_"} - accepted
 
 
 def test_cpu_trainer_instantiates(tmp_path) -> None:
