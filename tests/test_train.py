@@ -14,16 +14,50 @@ from ross.errors import RossConfigError
 from ross.train import train
 from train_fixtures import TINY_MODEL, compose_run, make_data, run_script, tiny_overrides
 
-# (experiment, extra overrides exercising the other options on the way)
+# (experiment, extra overrides exercising the other options on the way; EFFECTS checks each one)
 SIX = [
     ("ch1cls3", []),
     ("ch3cls3", ["task.class_weights=true", "model=deeplabv3", "model.backbone=mobilenet_v3_large",
                  "model.aux_loss=true", "task.train_metrics=true"]),
     ("ch1cls2_1", ["model=lraspp"]),
     ("ch3cls2_1", ["logger=many_loggers"]),
-    ("ch1cls2_2", ["optimizer=adamw", "scheduler=cosine"]),
+    ("ch1cls2_2", ["optimizer=sgd", "scheduler=poly"]),
     ("ch3cls2_2", ["scheduler=none"]),
 ]
+
+
+def _trained(task, ckpt: dict, prefix: str) -> list[bool]:
+    """Per parameter named ``prefix*``: did the optimiser see a gradient (a non-zero first moment)?
+    The optimiser's state is indexed as the task passed its parameters (``configure_optimizers``)."""
+    names = [n for n, p in task.named_parameters() if p.requires_grad]
+    state = ckpt["optimizer_states"][0]["state"]
+    return [any(v.abs().sum() > 0 for k, v in state.get(i, {}).items() if k in ("exp_avg", "momentum_buffer"))
+            for i, n in enumerate(names) if n.startswith(prefix)]
+
+
+def _effects(extra: list[str], cfg, objects, ckpt: dict) -> None:
+    """The effect of each option of ``extra`` (and of the defaults: AdamW with cosine warm-up)."""
+    group = ckpt["optimizer_states"][0]["param_groups"][0]
+    base = float(cfg.optimizer.lr)
+    net = objects["task"].net
+    if "model.aux_loss=true" in extra:  # an auxiliary head, and the optimiser trained it
+        trained = _trained(objects["task"], ckpt, "net.aux_classifier.")
+        assert net.aux_classifier is not None and trained and all(trained)
+    else:
+        assert getattr(net, "aux_classifier", None) is None
+        assert not any(k.startswith("net.aux_classifier") for k in ckpt["state_dict"])
+    if "model=lraspp" in extra:  # the LR-ASPP head fuses the low-level features
+        assert type(net.classifier).__name__ == "LRASPPHead" and net.head_takes_dict
+        assert "net.classifier.low_classifier.weight" in ckpt["state_dict"]
+    if "optimizer=sgd" in extra:  # SGD with momentum, poly decay: (1 - 2/2)^0.9 = 0 after the 2 of 2 steps
+        assert "momentum" in group and group["momentum"] == 0.9 and "betas" not in group
+        assert group["lr"] == 0.0
+    else:  # AdamW
+        assert "betas" in group and group["weight_decay"] == pytest.approx(1e-4)
+    if "scheduler=none" in extra:  # a constant learning rate, no scheduler saved
+        assert group["lr"] == base and ckpt["lr_schedulers"] == []
+    elif "optimizer=sgd" not in extra:  # cosine's linear warm-up: (2 + 1) / 50 of lr after 2 steps
+        assert group["lr"] == pytest.approx(base * 3 / 50) and len(ckpt["lr_schedulers"]) == 1
 
 
 @pytest.fixture(scope="module")
@@ -56,6 +90,7 @@ def test_six_configurations_train(data_root: Path, tmp_path: Path, experiment: s
     assert (tmp_path / "run" / "checkpoints" / "last.ckpt").is_file()
     ckpt = torch.load(doc["checkpoint"], map_location="cpu", weights_only=True)
     assert ckpt["hyper_parameters"]["class_names"] == names
+    _effects(extra, cfg, objects, ckpt)
     assert ("train/mIoU" in metrics) == ("task.train_metrics=true" in extra)
     if "logger=many_loggers" in extra:
         assert list((tmp_path / "run" / "tensorboard").rglob("events.out.tfevents.*"))
@@ -183,3 +218,18 @@ def test_the_gpu_recipe_runs(data_root: Path, tmp_path: Path) -> None:
     assert cfg.model._target_.endswith("deeplabv3") and cfg.model.aux_loss and cfg.optimizer._target_ == "torch.optim.SGD"
     assert objects["trainer"].global_step == 2 and np.isfinite(metrics["val/loss"])
     assert (tmp_path / "run" / "results.json").is_file()
+
+
+@pytest.mark.parametrize("aux_weight", [0.0, 0.4, 1.0])
+def test_the_aux_loss_adds_its_weighted_cross_entropy(aux_weight: float) -> None:
+    """``task.aux_weight`` scales the auxiliary head's loss into the training loss (0: ignored)."""
+    from ross.tasks.radar_segmentation import RadarSegTask, segmentation_loss
+
+    g = torch.Generator().manual_seed(0)
+    out = {"out": torch.randn(2, 3, 8, 8, generator=g), "aux": torch.randn(2, 3, 8, 8, generator=g)}
+    mask = torch.randint(0, 3, (2, 8, 8), generator=g)
+    task = RadarSegTask(torch.nn.Identity(), class_names=["a", "b", "c"], aux_weight=aux_weight)
+    loss, logits = task._loss(out, mask)
+    main, aux = segmentation_loss(out["out"], mask), segmentation_loss(out["aux"], mask)
+    assert aux > 0 and torch.equal(logits, out["out"])
+    assert loss.item() == pytest.approx(main.item() + aux_weight * aux.item(), rel=1e-6)
