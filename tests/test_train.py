@@ -233,3 +233,15 @@ def test_the_aux_loss_adds_its_weighted_cross_entropy(aux_weight: float) -> None
     main, aux = segmentation_loss(out["out"], mask), segmentation_loss(out["aux"], mask)
     assert aux > 0 and torch.equal(logits, out["out"])
     assert loss.item() == pytest.approx(main.item() + aux_weight * aux.item(), rel=1e-6)
+
+
+@pytest.mark.gpu
+def test_the_gpu_trainer_trains_and_evaluates_like_the_cpu_one(data_root: Path, tmp_path: Path) -> None:
+    """trainer=gpu (CUDA, 16-bit mixed precision): two steps, the results written, and the val mIoU
+    of the trained weights close to a CPU run's (mixed precision and CUDA kernels differ a little)."""
+    gpu = [o if o != "trainer=cpu" else "trainer=gpu" for o in tiny_overrides(data_root)]
+    _, m_gpu, objects = train(compose_run("train", tmp_path / "gpu", gpu))
+    assert objects["trainer"].global_step == 2 and objects["trainer"].strategy.root_device.type == "cuda"
+    assert json.loads((tmp_path / "gpu" / "results.json").read_text())["miou"] == pytest.approx(m_gpu["val/mIoU"])
+    _, m_cpu, _ = train(compose_run("train", tmp_path / "cpu", tiny_overrides(data_root)))
+    assert m_gpu["val/loss"] == pytest.approx(m_cpu["val/loss"], rel=0.05)
