@@ -84,6 +84,54 @@ def compose(config_name: str, overrides: list[str] | None = None) -> DictConfig:
         return hydra_compose(config_name=config_name, overrides=list(overrides or []))
 
 
+def _override_key(override: str) -> str:
+    return override.lstrip("+~").split("=", 1)[0]
+
+
+def _closest(word: str, choices: list[str]) -> str | None:
+    import difflib
+
+    close = difflib.get_close_matches(word, choices, n=1, cutoff=0.6)
+    return close[0] if close else None
+
+
+def compose_error_hint(config_name: str, overrides: list[str], message: str) -> str:
+    """What to do about a Hydra composition error ``message`` of ``config_name`` with
+    ``overrides``: the closest valid key of a key that is not in the config (``Could not override
+    'grid.size_pxx'``: ``; did you mean grid.size_px?``) or the closest option of a group, else ""."""
+    import re
+
+    missing = re.search(r"Could not find '([^']+)/([^'/]+)'", message)
+    if missing:  # a group option that is not there: Hydra lists the group's options below
+        group, option = missing.groups()
+        options = re.findall(r"^\t(\S+)$", message.split("Available options", 1)[-1], flags=re.M)
+        best = _closest(option, options)
+        head = f"; did you mean {group}={best}?" if best else ""
+        return f"{head} (options of {group}: {', '.join(options)})" if options else head
+    unknown = re.search(r"Could not override '([^']+)'", message)
+    if not unknown:
+        return ""
+    key = unknown.group(1)
+    try:  # the config without the bad override, to look the key up in
+        cfg = compose(config_name, [o for o in overrides if _override_key(o) != key])
+    except Exception:
+        return ""
+    node: Any = cfg
+    parts = key.split(".")
+    for depth, part in enumerate(parts):
+        if not isinstance(node, DictConfig):
+            return ""
+        if part not in node:
+            prefix = ".".join(parts[:depth])
+            keys = [str(k) for k in node.keys()]
+            best = _closest(part, keys)
+            if best:
+                return f"; did you mean {'.'.join([*parts[:depth], best, *parts[depth + 1:]])}?"
+            return f" (keys under {prefix or 'the top level'}: {', '.join(keys)})"
+        node = node[part]
+    return ""
+
+
 def compose_command(config_name: str, argv: list[str], usage: str) -> DictConfig:
     """:func:`compose` for a ``ross`` subcommand: a bad override or a missing required key is one
     :class:`~ross.errors.RossConfigError` line naming the command and its ``usage``."""
@@ -99,6 +147,7 @@ def compose_command(config_name: str, argv: list[str], usage: str) -> DictConfig
         return cfg
     except (HydraException, OmegaConfBaseException, ValueError) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        first = first.rstrip(".") + compose_error_hint(config_name, argv, str(e))
         program = " ".join(usage.split()[:2])  # "ross calib"
         raise RossConfigError(f"{program} {' '.join(argv)}: {first} (usage: {usage})") from None
 

@@ -47,9 +47,10 @@ def from_mapping(cls: type[T], node: Mapping[str, Any] | None, where: str, *, ig
 
 def _unknown(key: str, valid: list[str], where: str) -> str:
     close = difflib.get_close_matches(key, valid, n=1)
-    hint = f"; did you mean {where}.{close[0]}?" if close else ""
+    prefix = f"{where}." if where else ""
+    hint = f"; did you mean {prefix}{close[0]}?" if close else ""
     have = ", ".join(valid) or "none"
-    return f"{where}.{key}: unknown option{hint} (valid: {have})"
+    return f"{prefix}{key}: unknown option{hint} (valid: {have})"
 
 
 def _checked(value: Any, tp: Any, where: str) -> Any:
@@ -101,3 +102,22 @@ def _describe(tp: Any) -> str:
     if dataclasses.is_dataclass(tp):
         return f"a mapping ({', '.join(f.name for f in dataclasses.fields(tp))})"
     return getattr(tp, "__name__", str(tp))
+
+
+def check_keys(node: Mapping[str, Any], reference: Mapping[str, Any], where: str, *,
+               open_nodes: Iterable[str] = ()) -> None:
+    """Raise :class:`RossConfigError` for the first key of ``node`` that ``reference`` (a complete,
+    valid config of the same shape) does not have, naming ``<where>.<key>`` and the closest valid
+    key. Mappings present in both are checked recursively, except the keys in ``open_nodes``
+    (dotted paths below ``where`` whose content someone else checks, e.g. an instantiate node) and
+    nodes whose reference value is not a mapping (null, a value a mapping may replace)."""
+    opened = set(open_nodes)
+    for key, value in node.items():
+        key = str(key)
+        if key not in reference:
+            raise RossConfigError(_unknown(key, [str(k) for k in reference], where))
+        sub = reference[key]
+        if key in opened or not isinstance(value, Mapping) or not isinstance(sub, Mapping):
+            continue
+        inner = {o[len(key) + 1:] for o in opened if o.startswith(f"{key}.")}
+        check_keys(value, sub, f"{where}.{key}" if where else key, open_nodes=inner)

@@ -8,7 +8,7 @@ from typing import Any, Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
-from ross.config import CONF_DIR, compose
+from ross.config import CONF_DIR, compose, compose_error_hint
 from ross.errors import RossConfigError
 from ross.sensors.poses import read_stamped_poses
 from ross.sim.sequence import VERSION
@@ -27,14 +27,30 @@ def load_config(overrides: Sequence[str]) -> DictConfig:
     own_folder = any(o.startswith("hydra.searchpath=") for o in overrides)  # may hold more presets
     for o in overrides:
         if o.startswith("preset=") and not own_folder and o.split("=", 1)[1] not in presets():
-            raise RossConfigError(f"unknown preset {o.split('=', 1)[1]!r}; expected one of {presets()}")
+            import difflib
+
+            name = o.split("=", 1)[1]
+            close = difflib.get_close_matches(name, presets(), n=1)
+            hint = f"; did you mean preset={close[0]}?" if close else ""
+            raise RossConfigError(f"unknown preset {name!r}{hint} (presets: {', '.join(presets())})")
     try:
         cfg = compose("sim", list(overrides))
     except Exception as e:  # hydra's override / composition errors
-        msg = " ".join(str(e).split())
-        raise RossConfigError(f"bad `ross sim` overrides {list(overrides)}: {msg}") from None
+        first = str(e).strip().splitlines()[0].rstrip(".") if str(e).strip() else type(e).__name__
+        hint = compose_error_hint("sim", list(overrides), str(e))
+        raise RossConfigError(f"ross sim {' '.join(overrides)}: {first}{hint}") from None
+    check_known_keys(cfg)
     validate(cfg)
     return cfg
+
+
+def check_known_keys(cfg: DictConfig) -> None:
+    """A key that ``conf/sim/sim.yaml`` with its default preset does not have (a typo in a preset
+    of one's own, ``hydra.searchpath``) is an error naming the closest valid key."""
+    from ross.options import check_keys
+
+    reference = OmegaConf.to_container(compose("sim", ["out_dir=x"]), resolve=False)
+    check_keys(OmegaConf.to_container(cfg, resolve=False), reference, "")
 
 
 def _positive(value: Any, what: str, integer: bool = False) -> None:

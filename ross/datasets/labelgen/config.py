@@ -8,6 +8,7 @@ shape. :func:`require_complete` checks a node handed over by code.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -26,14 +27,17 @@ def compose_labels(argv: Sequence[str]) -> dict[str, Any]:
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    from ross.config import compose
+    from ross.config import compose, compose_error_hint
 
     try:
         cfg = compose("labels", list(argv))
     except (HydraException, OmegaConfBaseException) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        first = first.rstrip(".") + compose_error_hint("labels", list(argv), str(e))
         raise RossConfigError(f"ross labels {' '.join(argv)}: {first}") from None
-    return to_plain(cfg)
+    plain = to_plain(cfg)
+    check_known_keys(plain)
+    return plain
 
 
 def require_complete(node: Mapping[str, Any], where: str = "data.generate") -> dict[str, Any]:
@@ -44,7 +48,54 @@ def require_complete(node: Mapping[str, Any], where: str = "data.generate") -> d
         raise RossConfigError(f"{where} lacks {', '.join(missing)}: it must be a composed labels config "
                               "(conf/labels/labels.yaml, e.g. `- /labels@generate: labels` in a data config, "
                               "or ross.datasets.labelgen.config.compose_labels)")
+    check_known_keys(cfg, where)
     return cfg
+
+
+@functools.lru_cache(maxsize=None)
+def _reference() -> dict[str, Any]:
+    """The shipped labels config (its default options), unresolved: what a key is checked against."""
+    from ross.config import compose
+
+    return OmegaConf.to_container(compose("labels", ["raw_dir=x", "out_dir=y"]), resolve=False)  # type: ignore[return-value]
+
+
+@functools.lru_cache(maxsize=None)
+def _option_files(group: str) -> dict[str, dict[str, Any]]:
+    """``option name -> its composed node`` for every file of ``conf/labels/<group>/`` (not ``base``)."""
+    from ross.config import CONF_DIR, compose
+
+    out = {}
+    for path in sorted((CONF_DIR / "labels" / group).glob("*.yaml")):
+        if path.stem != "base":
+            node = compose("labels", ["raw_dir=x", "out_dir=y", f"{group}={path.stem}"])[group]
+            out[path.stem] = OmegaConf.to_container(node, resolve=False)
+    return out
+
+
+def check_known_keys(cfg: Mapping[str, Any], where: str = "") -> None:
+    """Raise :class:`RossConfigError` naming the closest valid key for a key that no labels config
+    has: at the top level and in ``accumulate``, ``radar``, ``grid``, ``report``, ``sim`` against
+    ``conf/labels/labels.yaml``; in ``odometry`` and ``lidar_labels`` against the option files of
+    the same ``kind``; ``projection`` against its options (:class:`ProjectionConfig`). The source's
+    options are checked by its own typed options (:func:`ross.options.from_mapping`)."""
+    from ross.datasets.labelgen.projection import ProjectionConfig
+    from ross.options import check_keys
+
+    reference = _reference()
+    prefix = f"{where}." if where else ""
+    check_keys(cfg, reference, where, open_nodes=GROUPS)
+    for group in ("odometry", "lidar_labels"):
+        node = cfg.get(group)
+        if not isinstance(node, Mapping):
+            continue
+        same_kind = [o for o in _option_files(group).values() if o.get("kind") == node.get("kind")]
+        if same_kind:  # an unknown kind is the stage's own error (it lists the kinds)
+            merged = {k: v for o in same_kind for k, v in o.items()}
+            check_keys(node, merged, f"{prefix}{group}", open_nodes=["model"])
+    if isinstance(cfg.get("projection"), Mapping):
+        fields = {f: None for f in ProjectionConfig.__dataclass_fields__}
+        check_keys(cfg["projection"], fields, f"{prefix}projection")
 
 
 def to_plain(cfg: Any) -> dict[str, Any]:

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from ross.datasets.h5format import validate_sequence_file
+from ross.datasets.labelgen.config import check_known_keys
 from ross.datasets.labelgen.pipeline import SequenceStats, process_sequence
 from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
@@ -89,6 +90,7 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
     Fresh files are skipped, stale or missing ones (re)built; ``splits.yaml`` is written last.
     """
     cfg = dict(cfg)
+    check_known_keys(cfg)
     if not cfg.get("out_dir"):
         raise RossConfigError("out_dir is not set: ross labels raw_dir=DIR out_dir=DIR")
     out_dir = Path(cfg["out_dir"])
