@@ -61,7 +61,7 @@ def test_train_defaults() -> None:
     assert cfg.model._target_ == "ross.models.deeplabv3_compact" and cfg.model.output_stride == 4
     assert cfg.optimizer._target_ == "torch.optim.AdamW" and cfg.task.class_weights == "sqrt"
     assert cfg.optimized_metric == "val/mIoU" and cfg.seed is not None
-    assert cfg.callbacks.model_checkpoint.monitor == "val/mIoU" and cfg.callbacks.model_checkpoint.save_last
+    assert cfg.callbacks.model_checkpoint.monitor == "val/mIoU" and cfg.callbacks.last_checkpoint.filename == "last"
     assert cfg.logger.csv._target_.endswith("CSVLogger")
     assert cfg.paths.data_dir.endswith("/data") and cfg.paths.root_dir == str(CONF_DIR.parent)
 

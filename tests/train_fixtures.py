@@ -52,3 +52,22 @@ def run_script(script: str, args: list[str], timeout: float = 600) -> subprocess
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "HYDRA_FULL_ERROR": "0"}
     return subprocess.run([sys.executable, str(ROOT / script), *args], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=timeout)
+
+
+class KillAtStep:
+    """A Lightning callback that SIGKILLs its own process at the end of optimiser step ``step``
+    (before that step's checkpoint: the last one saved is an earlier step's). Use it as
+    ``+callbacks.kill._target_=train_fixtures.KillAtStep +callbacks.kill.step=K`` with ``tests/``
+    on ``PYTHONPATH``."""
+
+    def __new__(cls, step: int):  # a Callback subclass built lazily: importing this module stays light
+        import signal
+
+        from lightning.pytorch.callbacks import Callback
+
+        class _Kill(Callback):
+            def on_train_batch_end(self, trainer, *args) -> None:
+                if trainer.global_step >= step:
+                    os.kill(os.getpid(), signal.SIGKILL)
+
+        return _Kill()

@@ -21,6 +21,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch.utils.data import DataLoader
 
 from ross.datasets.radarseg import RadarSegDataset, class_pixel_counts, power_histogram
+from ross.datasets.resumable import EpochSampler
 from ross.datasets.transforms import BevAugment, Normalization, histogram_stats
 from ross.errors import RossConfigError, RossDataError
 from ross.taxonomy import build_remap
@@ -104,6 +105,7 @@ class RadarSegDataModule(L.LightningDataModule):
         self.pin_memory = bool(pin_memory)
         self.seed = int(seed)
         self.datasets: dict[str, RadarSegDataset] = {}
+        self._resume: tuple[int, int] | None = None  # (epoch, batches done) from a checkpoint
         self.normalization_stats: dict[str, float] | None = (
             None if self.normalization.needs_stats or self.normalization.kind != "standardize"
             else {"mean": self.normalization.mean, "std": self.normalization.std}
@@ -248,6 +250,15 @@ class RadarSegDataModule(L.LightningDataModule):
         train = split == "train"
         shuffle = train if shuffle is None else shuffle
         generator = torch.Generator().manual_seed(self.seed + SPLITS.index(split))
+        if train and shuffle:  # an order of (seed, epoch) alone: a killed run resumes on its batch
+            drop_last = len(ds) >= self.batch_size  # BatchNorm in training needs batches > 1
+            sampler = EpochSampler(len(ds), self.seed, self.batch_size, drop_last)
+            if self._resume is not None:
+                sampler.resume(*self._resume)
+                self._resume = None
+            return DataLoader(ds, batch_size=self.batch_size, sampler=sampler, drop_last=drop_last,
+                              num_workers=self.num_workers, pin_memory=self.pin_memory,
+                              persistent_workers=self.num_workers > 0, generator=generator)
         return DataLoader(
             ds,
             batch_size=self.batch_size,
@@ -258,6 +269,20 @@ class RadarSegDataModule(L.LightningDataModule):
             drop_last=train and len(ds) >= self.batch_size,  # BatchNorm in training needs batches > 1
             generator=generator,
         )
+
+    def state_dict(self) -> dict[str, Any]:
+        """Where training is in its data (saved in checkpoints): the epoch and its batches done."""
+        trainer = getattr(self, "trainer", None)
+        if trainer is None or trainer.state.fn != "fit":  # saved while fitting (also from its validation)
+            return {}
+        loop = trainer.fit_loop
+        return {"train_epoch": int(loop.epoch_progress.current.processed),
+                "train_batches": int(loop.epoch_loop.batch_progress.current.processed)}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Resume the training loader where :meth:`state_dict` says (the next one built)."""
+        if "train_epoch" in state:
+            self._resume = (int(state["train_epoch"]), int(state["train_batches"]))
 
     def train_dataloader(self) -> DataLoader:
         return self.dataloader("train")

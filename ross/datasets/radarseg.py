@@ -18,9 +18,10 @@ Files are validated once at construction (:func:`~ross.datasets.h5format.validat
 their poses read, and their whole ``/label`` dataset checked for ids RELLIS-3D does not have
 (chunked 256-bin histogram; cached per file path, size and mtime within a process). HDF5 handles are
 opened lazily in the process that reads (re-opened after a fork), so the dataset pickles
-into DataLoader workers. Augmentation draws from a NumPy generator seeded with
-``torch.initial_seed()`` in each process, which PyTorch sets per worker from the loader's
-generator: runs with the same seed repeat.
+into DataLoader workers. A sample asked for as ``(index, augment_seed)`` (the training loader's
+:class:`~ross.datasets.resumable.EpochBatchSampler`) is augmented from ``augment_seed`` alone, so an
+epoch repeats wherever and whenever it runs; a plain index draws from a NumPy generator seeded
+with ``torch.initial_seed()`` in each process.
 """
 
 from __future__ import annotations
@@ -229,13 +230,18 @@ class RadarSegDataset(Dataset):
             out.append(s)
         return out
 
-    def __getitem__(self, i: int) -> dict[str, Any]:
+    def __getitem__(self, item: int | tuple[int, Any]) -> dict[str, Any]:
+        i, augment_seed = item if isinstance(item, tuple) else (item, None)
         if not -len(self) <= i < len(self):
             raise IndexError(f"sample {i} out of range for {len(self)} samples")
         fi, t = int(self._file_idx[i]), int(self._scan_idx[i])
         radar, label, valid = self._datasets(fi)
         size = self.size_px
-        S = self.augment.sample(self.rng()) if self.augment is not None else np.eye(3)
+        if self.augment is None:
+            S = np.eye(3)
+        else:
+            rng = self.rng() if augment_seed is None else np.random.default_rng(augment_seed)
+            S = self.augment.sample(rng)
 
         sources = self.source_scans(t)
         lo = min(s for s in sources if s is not None)

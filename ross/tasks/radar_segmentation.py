@@ -196,6 +196,18 @@ class RadarSegTask(L.LightningModule):
     def on_test_epoch_end(self) -> None:
         self._log_metrics("test", self.test_prefix)
 
+    # -- checkpoints: the global generators (dropout) resume where they were ------------------
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        from ross.datasets.resumable import save_rng_states
+
+        checkpoint["rng_states"] = save_rng_states()
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        from ross.datasets.resumable import load_rng_states
+
+        if "rng_states" in checkpoint and self._trainer is not None and self.trainer.state.fn == "fit":
+            load_rng_states(checkpoint["rng_states"])
+
     # -- optimisation -----------------------------------------------------------------------
     def configure_optimizers(self) -> Any:
         if self.optimizer_factory is None:
