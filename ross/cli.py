@@ -9,7 +9,7 @@ from __future__ import annotations
 import importlib
 import sys
 
-from ross.errors import RossError
+from ross.errors import RossError, one_line
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(module.main(rest) or 0)
     except RossError as e:
-        print(f"ross {name}: error: {e}", file=sys.stderr)
+        print(f"ross {name}: error: {one_line(e)}", file=sys.stderr)
         return 2
 
 

@@ -165,6 +165,12 @@ def validate_sequence_file(path: str | Path) -> SequenceInfo:
                 n = ds.shape[0]
             elif ds.shape[0] != n:
                 raise RossDataError(f"{path}: /{name} has {ds.shape[0]} scans, /radar has {n}")
+        t = f["timestamp"][:]
+        bad = np.flatnonzero(np.diff(t) <= 0)
+        if len(bad):
+            i = int(bad[0]) + 1
+            raise RossDataError(f"{path}: /timestamp is not strictly increasing at scan {i} ({int(t[i - 1])} then "
+                                f"{int(t[i])} us): duplicate or reordered scans; rebuild the file (ross labels)")
         try:
             config = json.loads(f.attrs.get("config", "{}"))
         except json.JSONDecodeError:

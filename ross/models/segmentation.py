@@ -60,8 +60,13 @@ def read_checkpoint(checkpoint: str | Path) -> Any:
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # pickle / zip errors of all kinds
-        first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), type(e).__name__)
-        raise RossConfigError(f"model checkpoint {path}: not a readable torch file ({first[:200]})") from None
+        if "Weights only load failed" in str(e):
+            why = "it holds objects other than tensors, which loading would run as code: refused"
+        else:
+            first = next((ln.strip() for ln in str(e).splitlines() if ln.strip()), "")
+            why = f"{type(e).__name__}: {first}"[:200]
+        raise RossConfigError(f"model checkpoint {path}: not a readable torch file ({why}); give a checkpoint "
+                              "that ross train wrote (a run's checkpoints/*.ckpt)") from None
 
 
 def load_net_checkpoint(net: nn.Module, checkpoint: str | Path, obj: Any = None) -> None:
@@ -85,8 +90,11 @@ def load_net_checkpoint(net: nn.Module, checkpoint: str | Path, obj: Any = None)
     try:
         net.load_state_dict(state, strict=True)
     except RuntimeError as e:
-        detail = " ".join(str(e).split())
-        raise RossConfigError(f"model checkpoint {path} does not match the network: {detail[:600]}") from None
+        problems = [p.strip() for p in str(e).split("\n\t") if p.strip() and not p.startswith("Error(s)")]
+        first = " ".join((problems[0] if problems else str(e)).split())[:300]
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise RossConfigError(f"model checkpoint {path} does not match the network: {first}{more}; build the "
+                              "model it was trained with (model=..., model.* as in its run's .hydra/config.yaml)") from None
 
 
 def _check_sizes(in_channels: int, num_classes: int) -> None:

@@ -14,7 +14,7 @@ from typing import Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
-from ross.errors import RossConfigError
+from ross.errors import WRITE_ERRNOS, RossConfigError, write_error
 from ross.fileio import read_yaml, write_yaml
 from ross.parallel import Report, run_jobs
 from ross.sensors.twin_folder import META
@@ -55,7 +55,12 @@ def _write_one(sim_dict: dict, seed: int, index: int, path: str, meta: dict, *, 
         progress(bar, now - done, total)
         done = now
 
-    write_sequence(OmegaConf.create(sim_dict), seed, index, Path(path), meta, report)
+    try:
+        write_sequence(OmegaConf.create(sim_dict), seed, index, Path(path), meta, report)
+    except OSError as e:  # full disk, read-only folder: the sequence has no meta.yaml, a rerun redoes it
+        if e.errno in WRITE_ERRNOS:
+            raise write_error(path, e) from None
+        raise
     return path
 
 

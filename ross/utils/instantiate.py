@@ -11,7 +11,7 @@ import hydra
 from hydra.errors import InstantiationException
 from omegaconf import DictConfig
 
-from ross.errors import RossError
+from ross.errors import RossError, one_line
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -49,6 +49,21 @@ def instantiate_dict(node: DictConfig | None) -> list[Any]:
     return [instantiate(v) for v in node.values() if isinstance(v, DictConfig) and "_target_" in v]
 
 
+def discard_unused_run_dir() -> None:
+    """Remove this Hydra run's folder when it holds nothing of use (no checkpoint, no results):
+    a run refused for a bad input leaves no output, only its one error line."""
+    import shutil
+    from pathlib import Path
+
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return
+    out = Path(HydraConfig.get().runtime.output_dir)
+    if out.is_dir() and not any(p.suffix == ".ckpt" or p.name == "results.json" for p in out.rglob("*")):
+        shutil.rmtree(out, ignore_errors=True)
+
+
 def exit_on_ross_error(prog: str) -> Callable[[F], F]:
     """Decorator: a :class:`RossError` becomes ``<prog>: error: <message>`` on stderr and exit code 2."""
 
@@ -58,7 +73,8 @@ def exit_on_ross_error(prog: str) -> Callable[[F], F]:
             try:
                 return fn(*args, **kwargs)
             except RossError as e:
-                print(f"{prog}: error: {e}", file=sys.stderr)
+                discard_unused_run_dir()
+                print(f"{prog}: error: {one_line(e)}", file=sys.stderr)
                 sys.exit(2)
 
         return inner  # type: ignore[return-value]

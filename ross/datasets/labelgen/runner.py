@@ -24,7 +24,7 @@ from ross.datasets.labelgen.pipeline import SequenceStats, process_sequence
 from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
-from ross.errors import RossConfigError, RossDataError
+from ross.errors import WRITE_ERRNOS, RossConfigError, RossDataError, write_error
 from ross.fileio import write_yaml
 from ross.parallel import Report, run_jobs
 
@@ -78,7 +78,12 @@ def _run_one(cfg: dict[str, Any], name: str, out_path: str, *, progress: Report)
         progress(f"{name} {stage}", n, total)
 
     t0 = time.perf_counter()
-    stats = process_sequence(rec, cfg, Path(out_path), report)
+    try:
+        stats = process_sequence(rec, cfg, Path(out_path), report)
+    except OSError as e:  # the HDF5 writer's disk is full, read-only ...: its temporary file is gone
+        if e.errno in WRITE_ERRNOS:
+            raise write_error(out_path, e) from None
+        raise
     out = asdict(stats)
     out["wall_s"] = time.perf_counter() - t0
     return out
@@ -94,6 +99,11 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
     if not cfg.get("out_dir"):
         raise RossConfigError("out_dir is not set: ross labels raw_dir=DIR out_dir=DIR")
     out_dir = Path(cfg["out_dir"])
+    if out_dir.exists() and not out_dir.is_dir():
+        raise RossConfigError(f"out_dir={out_dir} exists and is not a folder: give a folder for the HDF5 files")
+    workers = cfg.get("workers")
+    if workers is not None and not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
+        raise RossConfigError(f"workers={workers!r}: expected a number of processes >= 1 (or null: one per core)")
     source = open_source(cfg)
     names = source.sequences()
     if cfg.get("sequences"):
