@@ -3,7 +3,9 @@ C loader when present (~10x faster than pure Python)."""
 
 from __future__ import annotations
 
+import fcntl
 import os
+import re
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -29,6 +31,43 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+#: the names :func:`atomic_path` (``.<stem>.<pid>.tmp<suffix>``) and the HDF5 writer
+#: (``.<name>.<pid>.tmp``) give their temporary files
+TEMPORARY = re.compile(r"^\..+\.\d+\.tmp(\.[^.]+)?$")
+
+
+def remove_temporaries(folder: str | Path, recursive: bool = False) -> list[Path]:
+    """Delete the temporary files of atomic writes in ``folder`` (a killed run's leftovers: call it
+    while holding the folder's lock); returns them."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    found = [p for p in (folder.rglob(".*") if recursive else folder.glob(".*"))
+             if p.is_file() and TEMPORARY.match(p.name)]
+    for p in found:
+        p.unlink(missing_ok=True)
+    return found
+
+
+@contextmanager
+def folder_lock(folder: str | Path, name: str, who: str) -> Iterator[None]:
+    """An exclusive advisory lock on ``folder`` (the file ``<folder>/<name>``, created with the
+    folder): a second run on the same folder waits, saying so, then finds the first one's work
+    done. The lock dies with its process (a SIGKILL releases it)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / name, "w") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            print(f"{who}: waiting for another run to finish with {folder} (lock {folder / name})", flush=True)
+            fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def write_text(path: str | Path, text: str) -> None:

@@ -257,7 +257,7 @@ NEEDS_MONKEYPATCH = [Case("full disk while writing the HDF5 file", None, ("seq_a
 
 
 def _files(folder: Path) -> set[Path]:
-    return {p for p in folder.rglob("*") if p.is_file() and p.name != ".labels.lock"}
+    return {p for p in folder.rglob("*") if p.is_file() and p.name not in (".labels.lock", ".sim.lock")}
 
 
 def _check(case: Case, argv: list[str], tmp: Path, capsys: pytest.CaptureFixture[str]) -> None:

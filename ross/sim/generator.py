@@ -15,7 +15,7 @@ from typing import Sequence
 from omegaconf import DictConfig, OmegaConf
 
 from ross.errors import WRITE_ERRNOS, RossConfigError, write_error
-from ross.fileio import read_yaml, write_yaml
+from ross.fileio import folder_lock, read_yaml, remove_temporaries, write_yaml
 from ross.parallel import Report, run_jobs
 from ross.sensors.twin_folder import META
 from ross.sim.config import fingerprint, load_config, sequence_names
@@ -23,6 +23,7 @@ from ross.sim.preview import write_previews
 from ross.sim.sequence import VERSION, write_sequence
 
 SIM_CONFIG = "sim_config.yaml"
+LOCK_NAME = ".sim.lock"
 
 
 def _prepare_out_dir(cfg: DictConfig, out: Path) -> None:
@@ -65,8 +66,20 @@ def _write_one(sim_dict: dict, seed: int, index: int, path: str, meta: dict, *, 
 
 
 def run(cfg: DictConfig) -> list[Path]:
-    """Generate (or resume) every sequence of ``cfg``; returns the sequence folders."""
+    """Generate (or resume) every sequence of ``cfg``; returns the sequence folders.
+
+    Holds a lock on ``out_dir`` (``.sim.lock``): a second run on it waits, then finds the
+    sequences complete. A killed run's temporary files are removed and its incomplete sequence
+    folders (no ``meta.yaml``) generated again, from the start."""
     out = Path(str(cfg.out_dir))
+    if out.exists() and not out.is_dir():
+        raise RossConfigError(f"out_dir={out} exists and is not a folder: give a folder for the sequences")
+    with folder_lock(out, LOCK_NAME, "ross sim"):
+        remove_temporaries(out)
+        return _run_locked(cfg, out)
+
+
+def _run_locked(cfg: DictConfig, out: Path) -> list[Path]:
     _prepare_out_dir(cfg, out)
     names = sequence_names(cfg)
     n_train = int(cfg.sequences.train)

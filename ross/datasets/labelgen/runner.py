@@ -9,14 +9,12 @@ What comes before it (the twin's recording, its calibration) is :mod:`ross.datas
 
 from __future__ import annotations
 
-import fcntl
 import os
 import time
 from collections.abc import Mapping
-from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from ross.datasets.h5format import validate_sequence_file
 from ross.datasets.labelgen.config import check_known_keys
@@ -25,7 +23,7 @@ from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
 from ross.errors import WRITE_ERRNOS, RossConfigError, RossDataError, write_error
-from ross.fileio import write_yaml
+from ross.fileio import folder_lock, remove_temporaries, write_yaml
 from ross.parallel import Report, run_jobs
 
 LOCK_NAME = ".labels.lock"
@@ -50,23 +48,6 @@ def is_fresh(path: Path, expected_hash: str) -> bool:
     except RossDataError:
         return False
     return info.config.get("hash") == expected_hash and info.num_scans > 0
-
-
-@contextmanager
-def folder_lock(folder: Path) -> Iterator[None]:
-    """An exclusive advisory lock on ``folder`` (a second run waits, then finds fresh files)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    with open(folder / LOCK_NAME, "w") as f:
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            print(f"ross labels: waiting for another label generation run to finish with {folder} "
-                  f"(lock {folder / LOCK_NAME})", flush=True)
-            fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _run_one(cfg: dict[str, Any], name: str, out_path: str, *, progress: Report) -> dict[str, Any]:
@@ -113,10 +94,9 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
             raise RossConfigError(f"sequences={unknown} are not in {source.raw_dir} (have {', '.join(names)})")
         names = wanted
     summary: dict[str, Any] = {"sequences": {}, "skipped_fresh": [], "built": []}
-    with folder_lock(out_dir):
-        # holding the lock, any temporary file is a leftover of a killed run
-        for tmp in out_dir.glob(".*.h5.*.tmp"):
-            tmp.unlink(missing_ok=True)
+    with folder_lock(out_dir, LOCK_NAME, "ross labels"):
+        # holding the lock, any temporary file is a leftover of a killed run (HDF5, report, splits)
+        remove_temporaries(out_dir)
         todo = []
         for name in names:
             rec = source.open(name)
