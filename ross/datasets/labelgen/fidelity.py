@@ -152,11 +152,12 @@ def write_report(out_dir: Path, names: Sequence[str], summary: Mapping[str, Any]
         "config": {key: cfg.get(key) for key in ("source", "odometry", "lidar_labels", "projection", "accumulate",
                                                   "radar", "grid")},
     }
-    write_text(out_dir / "labels_report.json", json.dumps(report, indent=2, default=str))
     first = next((n for n in names if per_seq[n].get("fidelity_cls3")), None) or (names[0] if names else None)
     if first is not None and (out_dir / f"{first}.h5").is_file():
         write_overlay(out_dir / f"{first}.h5", out_dir / "labels_overlay.png",
                       scans=int((cfg.get("report") or {}).get("overlay_scans", 3)))
+    # last: the JSON marks the report complete (a run killed before it writes both again)
+    write_text(out_dir / "labels_report.json", json.dumps(report, indent=2, default=str))
     return report
 
 

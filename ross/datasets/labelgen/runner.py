@@ -27,6 +27,7 @@ from ross.fileio import folder_lock, remove_temporaries, write_yaml
 from ross.parallel import Report, run_jobs
 
 LOCK_NAME = ".labels.lock"
+REPORT = "labels_report.json"  # written last by the report: a run killed before it is reported again
 
 
 def open_source(cfg: Mapping[str, Any]) -> Source:
@@ -111,7 +112,7 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
             summary["built"] = [n for n, _ in todo]
         _write_splits(out_dir, source, names, cfg)
         report_cfg = cfg.get("report") or {}
-        if report_cfg.get("enabled", True) and todo:
+        if report_cfg.get("enabled", True) and (todo or not (out_dir / REPORT).is_file()):
             from ross.datasets.labelgen.fidelity import write_report
 
             write_report(out_dir, names, summary, cfg)
