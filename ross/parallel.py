@@ -12,7 +12,7 @@ Failures reach the caller:
   other jobs (they are independent, and what they finish stays valid for a resumed run);
   once all have run, one RossError is re-raised as the job raised it (same class, same
   message), so the command line prints it as its one line, and several become one error of
-  their class (RossError when the classes differ) whose message joins theirs with ``"; "``;
+  their class (RossError when the classes differ) whose message joins theirs (each once) with ``"; "``;
 * any other exception (a bug, or a worker that died) stops the run: no further job starts,
   and once the running ones end it is re-raised as it is, with the worker's traceback.
 """
@@ -156,7 +156,7 @@ def _results(outcomes: list[tuple[bool, Any]]) -> list[Any]:
     if len(errors) == 1:
         raise errors[0]
     cls = type(errors[0]) if all(type(e) is type(errors[0]) for e in errors) else RossError
-    raise cls("; ".join(str(e) for e in errors)) from None
+    raise cls("; ".join(dict.fromkeys(str(e) for e in errors))) from None  # each message once
 
 
 class _Sink:

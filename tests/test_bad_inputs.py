@@ -217,6 +217,9 @@ CASES = [
          ("none.txt", "not found")),
     Case("sim: trajectory file malformed", lambda t: (t / "traj.txt").write_text("1 2 3\n") and _sim(
         t, f"trajectory.file={t / 'traj.txt'}"), ("traj.txt",)),
+    Case("sim: wrong units (trajectory times in seconds, not microseconds)", lambda t: (t / "traj.txt").write_text(
+        "".join(f"{k} 1 0 0 {k}.0 0 1 0 0 0 0 1 0\n" for k in range(60))) and _sim(t, f"trajectory.file={t / 'traj.txt'}"),
+         ("traj.txt", "trajectory lasts 0.0 s")),
     Case("sim: out_dir holds another configuration", _sim_other_config,
          ("different configuration", "seed", "overwrite=true")),
     Case("sim: unknown key (typo)", lambda t: _sim(t, "lidar.colums=64"), ("lidar.colums", "did you mean lidar.columns?")),

@@ -14,7 +14,7 @@ from typing import Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
-from ross.errors import WRITE_ERRNOS, RossConfigError, write_error
+from ross.errors import WRITE_ERRNOS, RossConfigError, RossError, write_error
 from ross.fileio import folder_lock, read_yaml, remove_temporaries, write_yaml
 from ross.parallel import Report, run_jobs
 from ross.sensors.twin_folder import META
@@ -94,12 +94,27 @@ def _run_locked(cfg: DictConfig, out: Path) -> list[Path]:
     jobs = [(sim_dict, int(cfg.seed), i, str(out / names[i]), dict(meta_base, sequence=names[i])) for i in todo]
     # fork, as the twin always has: its workers start at once with the parent's imports (numpy,
     # scipy, cv2) and need no `__main__` guard in a calling script; spawn is for parents with threads
-    run_jobs(_write_one, jobs, workers=int(cfg.workers), start_method="fork", progress=bool(cfg.progress))
+    try:
+        run_jobs(_write_one, jobs, workers=int(cfg.workers), start_method="fork", progress=bool(cfg.progress))
+    except RossError:
+        _discard_incomplete(out, names)
+        raise
     if cfg.export == "rosbag2":
         export_rosbags(paths)
     if bool(cfg.preview):
         write_previews(cfg, paths[0], out / "preview")
     return paths
+
+
+def _discard_incomplete(out: Path, names: list[str]) -> None:
+    """After a refused run (a bad trajectory file ...): its incomplete sequence folders go, and when
+    no sequence is complete, the records it wrote first (``sim_config.yaml``, ``splits.yaml``)."""
+    for name in names:
+        if (out / name).is_dir() and not (out / name / META).is_file():
+            shutil.rmtree(out / name)
+    if not any((out / name / META).is_file() for name in names):
+        for record in (SIM_CONFIG, "splits.yaml"):
+            (out / record).unlink(missing_ok=True)
 
 
 def export_rosbags(paths: list[Path]) -> None:
