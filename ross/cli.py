@@ -9,10 +9,13 @@ from __future__ import annotations
 import importlib
 import sys
 
-from ross.errors import RossError
+from ross.errors import RossError, one_line
 
 #: subcommand -> (module, one-line help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "train": ("ross.commands.train", "train a radar segmentation model (train.py's Hydra overrides)"),
+    "eval": ("ross.commands.eval", "evaluate a checkpoint (eval.py's Hydra overrides)"),
+    "train-lidar": ("ross.commands.train_lidar", "train the LIDAR segmentation network (train_lidar.py's overrides)"),
     "classes": ("ross.commands.classes", "print a class configuration's RELLIS-3D remap"),
     "report": ("ross.analysis.report", "the paper's results table from results.json files"),
     "sim": ("ross.commands.sim", "generate digital-twin sequences (Hydra overrides)"),
@@ -29,7 +32,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 
 def usage() -> str:
     lines = ["usage: ross <subcommand> [args...]", "", "subcommands:"]
-    lines += [f"  {name:<11} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
+    lines += [f"  {name:<12} {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
     return "\n".join(lines)
 
 
@@ -47,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(module.main(rest) or 0)
     except RossError as e:
-        print(f"ross {name}: error: {e}", file=sys.stderr)
+        print(f"ross {name}: error: {one_line(e)}", file=sys.stderr)
         return 2
 
 

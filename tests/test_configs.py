@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from hydra.utils import instantiate
+from omegaconf import OmegaConf
 
 from ross.config import CONF_DIR, HYDRA_VERSION_BASE, compose
 
@@ -60,17 +61,41 @@ def test_train_defaults() -> None:
     assert cfg.model._target_ == "ross.models.deeplabv3_compact" and cfg.model.output_stride == 4
     assert cfg.optimizer._target_ == "torch.optim.AdamW" and cfg.task.class_weights == "sqrt"
     assert cfg.optimized_metric == "val/mIoU" and cfg.seed is not None
-    assert cfg.callbacks.model_checkpoint.monitor == "val/mIoU" and cfg.callbacks.model_checkpoint.save_last
+    assert cfg.callbacks.model_checkpoint.monitor == "val/mIoU" and cfg.callbacks.last_checkpoint.filename == "last"
     assert cfg.logger.csv._target_.endswith("CSVLogger")
     assert cfg.paths.data_dir.endswith("/data") and cfg.paths.root_dir == str(CONF_DIR.parent)
 
 
-@pytest.mark.parametrize("trainer", ["default", "cpu", "gpu", "ddp"], ids=lambda t: f"trainer-{t}")
-def test_trainer_configs_compose(trainer: str) -> None:
-    cfg = compose("train", [f"trainer={trainer}", "data.root=/d"])
+#: each trainer config's settings that make it what it is (the default's length, the CPU's
+#: determinism, the GPU's mixed precision, DDP's processes and sampler)
+TRAINERS = {
+    "default": {"accelerator": "auto", "devices": 1, "precision": "32-true", "max_steps": 300, "max_epochs": -1,
+                "val_check_interval": 100, "num_sanity_val_steps": 0, "deterministic": "warn",
+                "default_root_dir": "/runs/x"},
+    "cpu": {"accelerator": "cpu", "devices": 1, "precision": "32-true", "deterministic": True, "max_steps": 300},
+    "gpu": {"accelerator": "gpu", "devices": 1, "precision": "16-mixed", "max_steps": 300},
+    "ddp": {"strategy": "ddp", "accelerator": "auto", "devices": 2, "sync_batchnorm": False,
+            "use_distributed_sampler": True, "precision": "32-true"},
+}
+
+
+def test_every_trainer_config_is_in_the_table() -> None:
+    assert {p.stem for p in (CONF_DIR / "trainer").glob("*.yaml")} == set(TRAINERS)
+
+
+@pytest.mark.parametrize("trainer", sorted(TRAINERS), ids=lambda t: f"trainer-{t}")
+def test_trainer_configs_compose_with_their_settings(trainer: str) -> None:
+    import inspect
+
+    import lightning as L
+
+    cfg = compose("train", [f"trainer={trainer}", "data.root=/d", "paths.output_dir=/runs/x"])
     assert cfg.trainer._target_ == "lightning.pytorch.trainer.Trainer"
-    if trainer == "ddp":
-        assert cfg.trainer.strategy == "ddp" and cfg.trainer.devices == 2 and cfg.trainer.strategy == "ddp"
+    for key, value in TRAINERS[trainer].items():
+        assert cfg.trainer[key] == value, f"trainer={trainer}: {key}={cfg.trainer[key]!r}, expected {value!r}"
+    # every key is a Trainer argument (a misspelt one fails only when the trainer is built, maybe on a GPU node)
+    accepted = set(inspect.signature(L.Trainer.__init__).parameters)
+    assert set(cfg.trainer) - {"_target_"} <= accepted, set(cfg.trainer) - {"_target_"} - accepted
 
 
 def test_cpu_trainer_instantiates(tmp_path) -> None:
@@ -113,17 +138,43 @@ def test_optimizer_and_scheduler_are_partials(optimizer: str, scheduler: str) ->
         assert not cfg.scheduler
 
 
-def test_optuna_sweep_config() -> None:
+def _compose_sweep(overrides: list[str]):
+    """``train`` with ``hparams_search=optuna`` and Hydra's node (the sweeper's settings)."""
+    pytest.importorskip("hydra_plugins.hydra_optuna_sweeper",
+                        reason="the sweep extra is not installed (pip install -e '.[sweep]')")
     from hydra import compose as hydra_compose
     from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
 
     from ross.config import register_resolvers
 
     register_resolvers()
+    GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONF_DIR), **HYDRA_VERSION_BASE):
-        cfg = hydra_compose("train", ["hparams_search=optuna", "data.root=/d"], return_hydra_config=True)
+        return hydra_compose("train", ["hparams_search=optuna", "data.root=/d", *overrides], return_hydra_config=True)
+
+
+def test_optuna_sweep_config() -> None:
+    cfg = _compose_sweep([])
     assert cfg.optimized_metric == "val/mIoU"
     assert cfg.hydra.sweeper.direction == "maximize" and "optimizer.lr" in cfg.hydra.sweeper.params
+
+
+def _sample(space: str) -> str:
+    """A value of an Optuna sweeper search space: ``interval(a, b)`` -> ``a``, ``choice(x, ...)`` -> ``x``."""
+    inner = space[space.index("(") + 1: space.rindex(")")]
+    return inner.split(",")[0].strip()
+
+
+@pytest.mark.parametrize("optimizer", sorted(p.stem for p in (CONF_DIR / "optimizer").glob("*.yaml")))
+def test_every_sweep_parameter_overrides_every_optimizer_config(optimizer: str) -> None:
+    """Each trial composes the config with one value per searched key: a key that an optimizer
+    config lacks ("Could not override 'optimizer.momentum'") fails every trial of the sweep."""
+    params = dict(_compose_sweep([f"optimizer={optimizer}"]).hydra.sweeper.params)
+    trial = [f"{key}={_sample(str(space))}" for key, space in params.items()]
+    cfg = _compose_sweep([f"optimizer={optimizer}", *trial])  # raises as a trial would
+    for key, value in zip(params, trial):
+        assert float(OmegaConf.select(cfg, key)) == float(value.split("=", 1)[1]), key
 
 
 def test_each_program_has_its_own_config_root_and_groups() -> None:

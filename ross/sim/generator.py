@@ -14,8 +14,8 @@ from typing import Sequence
 
 from omegaconf import DictConfig, OmegaConf
 
-from ross.errors import RossConfigError
-from ross.fileio import make_dir, read_yaml, write_yaml
+from ross.errors import WRITE_ERRNOS, RossConfigError, RossError, write_error
+from ross.fileio import folder_lock, make_dir, read_yaml, remove_temporaries, write_yaml
 from ross.parallel import Report, run_jobs
 from ross.sensors.twin_folder import META
 from ross.sim.config import fingerprint, load_config, sequence_names
@@ -23,6 +23,7 @@ from ross.sim.preview import write_previews
 from ross.sim.sequence import VERSION, write_sequence
 
 SIM_CONFIG = "sim_config.yaml"
+LOCK_NAME = ".sim.lock"
 
 
 def _prepare_out_dir(cfg: DictConfig, out: Path) -> None:
@@ -55,13 +56,30 @@ def _write_one(sim_dict: dict, seed: int, index: int, path: str, meta: dict, *, 
         progress(bar, now - done, total)
         done = now
 
-    write_sequence(OmegaConf.create(sim_dict), seed, index, Path(path), meta, report)
+    try:
+        write_sequence(OmegaConf.create(sim_dict), seed, index, Path(path), meta, report)
+    except OSError as e:  # full disk, read-only folder: the sequence has no meta.yaml, a rerun redoes it
+        if e.errno in WRITE_ERRNOS:
+            raise write_error(path, e) from None
+        raise
     return path
 
 
 def run(cfg: DictConfig) -> list[Path]:
-    """Generate (or resume) every sequence of ``cfg``; returns the sequence folders."""
+    """Generate (or resume) every sequence of ``cfg``; returns the sequence folders.
+
+    Holds a lock on ``out_dir`` (``.sim.lock``): a second run on it waits, then finds the
+    sequences complete. A killed run's temporary files are removed and its incomplete sequence
+    folders (no ``meta.yaml``) generated again, from the start."""
     out = Path(str(cfg.out_dir))
+    if out.exists() and not out.is_dir():
+        raise RossConfigError(f"out_dir={out} exists and is not a folder: give a folder for the sequences")
+    with folder_lock(out, LOCK_NAME, "ross sim"):
+        remove_temporaries(out)
+        return _run_locked(cfg, out)
+
+
+def _run_locked(cfg: DictConfig, out: Path) -> list[Path]:
     _prepare_out_dir(cfg, out)
     names = sequence_names(cfg)
     n_train = int(cfg.sequences.train)
@@ -76,12 +94,27 @@ def run(cfg: DictConfig) -> list[Path]:
     jobs = [(sim_dict, int(cfg.seed), i, str(out / names[i]), dict(meta_base, sequence=names[i])) for i in todo]
     # fork, as the twin always has: its workers start at once with the parent's imports (numpy,
     # scipy, cv2) and need no `__main__` guard in a calling script; spawn is for parents with threads
-    run_jobs(_write_one, jobs, workers=int(cfg.workers), start_method="fork", progress=bool(cfg.progress))
+    try:
+        run_jobs(_write_one, jobs, workers=int(cfg.workers), start_method="fork", progress=bool(cfg.progress))
+    except RossError:
+        _discard_incomplete(out, names)
+        raise
     if cfg.export == "rosbag2":
         export_rosbags(paths)
     if bool(cfg.preview):
         write_previews(cfg, paths[0], out / "preview")
     return paths
+
+
+def _discard_incomplete(out: Path, names: list[str]) -> None:
+    """After a refused run (a bad trajectory file ...): its incomplete sequence folders go, and when
+    no sequence is complete, the records it wrote first (``sim_config.yaml``, ``splits.yaml``)."""
+    for name in names:
+        if (out / name).is_dir() and not (out / name / META).is_file():
+            shutil.rmtree(out / name)
+    if not any((out / name / META).is_file() for name in names):
+        for record in (SIM_CONFIG, "splits.yaml"):
+            (out / record).unlink(missing_ok=True)
 
 
 def export_rosbags(paths: list[Path]) -> None:

@@ -9,26 +9,26 @@ What comes before it (the twin's recording, its calibration) is :mod:`ross.datas
 
 from __future__ import annotations
 
-import fcntl
 import os
 import time
 from collections.abc import Mapping
-from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from ross.datasets.h5format import validate_sequence_file
+from ross.datasets.labelgen.config import check_known_keys
 from ross.datasets.labelgen.pipeline import SequenceStats, process_sequence
 from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
-from ross.errors import RossConfigError, RossDataError
-from ross.fileio import make_dir, write_yaml
+from ross.errors import WRITE_ERRNOS, RossConfigError, RossDataError, write_error
+from ross.fileio import folder_lock, remove_temporaries, write_yaml
 from ross.notices import notice_lines
 from ross.parallel import Report, run_jobs
 
 LOCK_NAME = ".labels.lock"
+REPORT = "labels_report.json"  # written last by the report: a run killed before it is reported again
 
 
 def open_source(cfg: Mapping[str, Any]) -> Source:
@@ -52,23 +52,6 @@ def is_fresh(path: Path, expected_hash: str) -> bool:
     return info.config.get("hash") == expected_hash and info.num_scans > 0
 
 
-@contextmanager
-def folder_lock(folder: Path) -> Iterator[None]:
-    """An exclusive advisory lock on ``folder`` (a second run waits, then finds fresh files)."""
-    make_dir(folder, "out_dir")
-    with open(folder / LOCK_NAME, "w") as f:
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            print(f"ross labels: waiting for another label generation run to finish with {folder} "
-                  f"(lock {folder / LOCK_NAME})", flush=True)
-            fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
-
-
 def _run_one(cfg: dict[str, Any], name: str, out_path: str, *, progress: Report) -> dict[str, Any]:
     """A job of :func:`ross.parallel.run_jobs`: one sequence, a bar ``<name> <stage>`` per stage."""
     source = open_source(cfg)
@@ -78,7 +61,12 @@ def _run_one(cfg: dict[str, Any], name: str, out_path: str, *, progress: Report)
         progress(f"{name} {stage}", n, total)
 
     t0 = time.perf_counter()
-    stats = process_sequence(rec, cfg, Path(out_path), report)
+    try:
+        stats = process_sequence(rec, cfg, Path(out_path), report)
+    except OSError as e:  # the HDF5 writer's disk is full, read-only ...: its temporary file is gone
+        if e.errno in WRITE_ERRNOS:
+            raise write_error(out_path, e) from None
+        raise
     out = asdict(stats)
     out["wall_s"] = time.perf_counter() - t0
     return out
@@ -90,9 +78,15 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
     Fresh files are skipped, stale or missing ones (re)built; ``splits.yaml`` is written last.
     """
     cfg = dict(cfg)
+    check_known_keys(cfg)
     if not cfg.get("out_dir"):
         raise RossConfigError("out_dir is not set: ross labels raw_dir=DIR out_dir=DIR")
     out_dir = Path(cfg["out_dir"])
+    if out_dir.exists() and not out_dir.is_dir():
+        raise RossConfigError(f"out_dir={out_dir} exists and is not a folder: give a folder for the HDF5 files")
+    workers = cfg.get("workers")
+    if workers is not None and not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
+        raise RossConfigError(f"workers={workers!r}: expected a number of processes >= 1 (or null: one per core)")
     source = open_source(cfg)
     names = source.sequences()
     if cfg.get("sequences"):
@@ -102,10 +96,9 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
             raise RossConfigError(f"sequences={unknown} are not in {source.raw_dir} (have {', '.join(names)})")
         names = wanted
     summary: dict[str, Any] = {"sequences": {}, "skipped_fresh": [], "built": []}
-    with folder_lock(out_dir):
-        # holding the lock, any temporary file is a leftover of a killed run
-        for tmp in out_dir.glob(".*.h5.*.tmp"):
-            tmp.unlink(missing_ok=True)
+    with folder_lock(out_dir, LOCK_NAME, "ross labels"):
+        # holding the lock, any temporary file is a leftover of a killed run (HDF5, report, splits)
+        remove_temporaries(out_dir)
         todo = []
         for name in names:
             rec = source.open(name)
@@ -121,7 +114,7 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
             print_notices(summary["sequences"], str((cfg.get("odometry") or {}).get("kind", "")))
         _write_splits(out_dir, source, names, cfg)
         report_cfg = cfg.get("report") or {}
-        if report_cfg.get("enabled", True) and todo:
+        if report_cfg.get("enabled", True) and (todo or not (out_dir / REPORT).is_file()):
             from ross.datasets.labelgen.fidelity import write_report
 
             write_report(out_dir, names, summary, cfg)
