@@ -185,7 +185,7 @@ CASES = [
                                                            + p.read_bytes()[1600:]))(_first(s / "lidar", "*.bin"))),
          ("seq_a", "NaN", "accumulate.drop_nonfinite=true")),
     Case("lidar labels of another length", _broken_labels(lambda s: _truncate(_first(s / "lidar_labels", "*.label"), 400)),
-         ("seq_a/lidar_labels/", ".label", "100 labels for")),
+         ("seq_a/lidar_labels/", ".label", "100 labels (400 bytes) for")),
     Case("poses: duplicate timestamps",
          _broken_labels(lambda s: (lambda p: p.write_text("\n".join([p.read_text().splitlines()[0]] * 2
                                                                      + p.read_text().splitlines()[1:]) + "\n"))(
