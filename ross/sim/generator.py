@@ -72,8 +72,6 @@ def run(cfg: DictConfig) -> list[Path]:
     sequences complete. A killed run's temporary files are removed and its incomplete sequence
     folders (no ``meta.yaml``) generated again, from the start."""
     out = Path(str(cfg.out_dir))
-    if out.exists() and not out.is_dir():
-        raise RossConfigError(f"out_dir={out} exists and is not a folder: give a folder for the sequences")
     with folder_lock(out, LOCK_NAME, "ross sim"):
         remove_temporaries(out)
         return _run_locked(cfg, out)
