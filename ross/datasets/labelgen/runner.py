@@ -23,7 +23,7 @@ from ross.datasets.labelgen.write import config_hash
 from ross.datasets.sources import make_source
 from ross.datasets.sources.base import Source
 from ross.errors import WRITE_ERRNOS, RossConfigError, RossDataError, write_error
-from ross.fileio import folder_lock, make_dir, remove_temporaries, write_yaml
+from ross.fileio import folder_lock, remove_temporaries, write_yaml
 from ross.notices import notice_lines
 from ross.parallel import Report, run_jobs
 
@@ -81,7 +81,7 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
     check_known_keys(cfg)
     if not cfg.get("out_dir"):
         raise RossConfigError("out_dir is not set: ross labels raw_dir=DIR out_dir=DIR")
-    out_dir = make_dir(cfg["out_dir"], "out_dir")  # a file there is one clear line
+    out_dir = Path(cfg["out_dir"])  # created (or refused, when a file is there) by folder_lock below
     workers = cfg.get("workers")
     if workers is not None and not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
         raise RossConfigError(f"workers={workers!r}: expected a number of processes >= 1 (or null: one per core)")
