@@ -21,6 +21,9 @@ def test_cost_of_one_convolution_is_counted_exactly():
     assert c.gflops == pytest.approx(2 * 27 * 64 / 1e9)  # a multiply-add per weight per output pixel, counted 2
     assert c.latency_ms > 0 and c.throughput > 0 and c.threads == 1 and c.device == "cpu"
     assert c.peak_mib * 2**20 >= 3 * 64 * 4  # at least the float32 output
+    before = torch.get_num_threads()
+    assert measure_cost(conv, "conv", in_channels=1, size_px=8, threads=before + 1, repeats=1, warmup=0).threads \
+        == before + 1 and torch.get_num_threads() == before  # the process's setting is left as it was
 
 
 def _config(overrides: list[str]) -> dict:

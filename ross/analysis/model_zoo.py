@@ -97,8 +97,19 @@ def _median_seconds(fn: Callable[[], Any], repeats: int, device: torch.device) -
 @torch.no_grad()
 def measure_cost(net: nn.Module, name: str, *, in_channels: int, size_px: int, device: str = "cpu",
                  threads: int = 1, warmup: int = 2, repeats: int = 5, batch: int = 8) -> ModelCost:
-    """:class:`ModelCost` of ``net`` on ``(B, in_channels, size_px, size_px)`` inputs."""
+    """:class:`ModelCost` of ``net`` on ``(B, in_channels, size_px, size_px)`` inputs (with ``threads``
+    torch threads; the process's setting is restored afterwards)."""
+    before = torch.get_num_threads()
     torch.set_num_threads(int(threads))
+    try:
+        return _measure(net, name, in_channels=in_channels, size_px=size_px, device=device, threads=threads,
+                        warmup=warmup, repeats=repeats, batch=batch)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _measure(net: nn.Module, name: str, *, in_channels: int, size_px: int, device: str, threads: int, warmup: int,
+             repeats: int, batch: int) -> ModelCost:
     dev = torch.device(device)
     net = net.to(dev).eval()
     one = torch.randn(1, in_channels, size_px, size_px, device=dev)
