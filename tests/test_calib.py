@@ -112,6 +112,21 @@ def test_lidar_segmentation_finds_bright_elevated_reflectors_only():
     assert np.abs(found - np.array(centres)).max() < 0.02
 
 
+
+def test_lidar_segmentation_keeps_a_reflector_with_stray_returns():
+    """A retro-reflector blooms: a few bright returns up to half a metre beside it. The cluster must
+    still pass the size check (a plain extent over all its points is 1.1 m, over the limit) and its
+    centre stay within 1 cm."""
+    rng = np.random.default_rng(15)
+    c = np.array([15.9, -1.2, 0.2])
+    refl = octahedron_points(c, 0.25, 0.2, rng)
+    stray = c + np.column_stack([np.zeros(6), [0.3, 0.37, 0.44, 0.51, 0.58, -0.4], np.full(6, 0.1)])  # a trail
+    ground = np.column_stack([rng.uniform(10, 20, (4000, 2)) - [0, 5], rng.normal(-1.2, 0.02, 4000)])
+    pts = np.column_stack([np.vstack([refl, stray, ground]), np.r_[np.full(len(refl) + len(stray), 200.0), np.full(4000, 30.0)]])
+    clusters = segment(pts.astype(np.float32), LidarDetector())
+    assert len(clusters) == 1
+    assert np.linalg.norm(fit_octahedron(clusters[0], 0.25)[0] - c) < 0.01
+
 def random_rig(rng, yaw_deg=3.0) -> tuple[np.ndarray, np.ndarray]:
     """(true, nominal) T_radar_lidar: lidar 0.3 m behind / 0.4 m above, the truth off by a mount error."""
     nominal = from_xyz_rpy(-0.3, 0.0, 0.4, 0.0, 0.0, 0.0)
@@ -268,6 +283,17 @@ def test_stop_finding_and_motion_drift():
     assert drift(cents[:20]) < 0.03
     creep = [base - [0.004 * i, 0, 0] + rng.normal(0, 0.005, (3, 3)) for i in range(30)]  # 4 cm/s creep
     assert drift(creep) > 0.05
+    # a static stop whose first sweep saw one reflector only in part (its centroid 7 cm nearer and
+    # aside), while the sweeps sample the reflector at columns 0.12 m apart: followed from the first
+    # sweep, that target is seen in two other sweeps only and seems to move 3.5 cm; followed from a
+    # typical sweep, with medians, the stop is static
+    radial = base[1] / np.linalg.norm(base[1])
+    side = np.array([-radial[1], radial[0], 0.0])
+    still = [base + rng.normal(0, 0.003, (3, 3)) for _ in range(24)]
+    for i, x in enumerate(still):
+        x[1] = base[1] + side * (0.0 if i in (3, 20) else 0.12)
+    still[0][1] = base[1] - 0.07 * radial - 0.2 * side
+    assert drift(still) < 0.01
 
 
 # ------------------------------------------------------------------ real calibration files

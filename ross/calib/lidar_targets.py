@@ -3,8 +3,10 @@
 Points (lidar frame, ``(N, 4)`` x, y, z, intensity) are kept where they are bright
 (``min_intensity``) and stand above the local ground (``min_height_m``; the ground of each
 ``ground_cell_m`` cell is its lowest return). The kept points are grouped into clusters on a
-horizontal grid (8-connected cells of ``cluster_cell_m``); a cluster is a reflector candidate
-when its size fits the octahedron (horizontal extent at most ``2 a + slack``). Its centre is
+horizontal grid (8-connected cells of ``cluster_cell_m``); stray points further than
+``a + slack / 2`` from a cluster's median are dropped (a retro-reflector's blooming, mixed pixels),
+and the cluster is a reflector candidate when what is left fits the octahedron (horizontal extent
+at most ``2 a + slack``). Its centre is
 the least-squares fit of the known shape, a regular octahedron ``|x'| + |y'| + |z'| = a``
 (vertex up, unknown yaw about z): points are on the faces the sensor sees, so their mean is
 biased towards the sensor by up to ``a / 2``, which the shape fit removes. The thin stand
@@ -70,10 +72,14 @@ def segment(points: np.ndarray, det: LidarDetector) -> list[np.ndarray]:
     order = np.argsort(which, kind="stable")
     bounds = np.searchsorted(which[order], np.arange(n + 1))
     out = []
-    for k in range(n):
+    half = det.half_size_m + det.slack_m / 2
+    for k in range(n):  # one iteration per cluster (a handful)
         pts = sel[order[bounds[k]:bounds[k + 1]]]
+        # stray returns (a retro-reflector's blooming, mixed pixels at its edges) further than the
+        # shape allows from the cluster's median are dropped before the size check
+        pts = pts[np.abs(pts[:, :2] - np.median(pts[:, :2], axis=0)).max(axis=1) <= half]
         extent = np.ptp(pts[:, :2], axis=0).max() if len(pts) else np.inf
-        if len(pts) >= det.min_points and extent <= 2 * det.half_size_m + det.slack_m:
+        if len(pts) >= det.min_points and extent <= 2 * half:
             out.append(pts)
     return out
 

@@ -64,6 +64,23 @@ def _stop_windows(seq: TwinFolder, cfg: Any, det: LidarDetector, notes: list[str
     return out
 
 
+def _steady_middle(stamps: np.ndarray, t0: int, t1: int, cents: list[np.ndarray], cfg: Any, d: float
+                   ) -> tuple[int, int, list[np.ndarray], float]:
+    """A stop's middle half ``(t0, t1, centroids, drift)`` when the whole drifts: a window found at
+    the end of an approach or the start of a departure holds a few slow sweeps at its edges. The
+    window as it was when the middle is shorter than ``min_stop_s`` or drifts too."""
+    n = len(cents)
+    ls = stamps[(stamps >= t0) & (stamps <= t1)]
+    if n < 6 or len(ls) != n:
+        return t0, t1, cents, d
+    a, b = n // 4, n - n // 4
+    if (ls[b - 1] - ls[a]) * 1e-6 < float(cfg.min_stop_s):
+        return t0, t1, cents, d
+    mid = cents[a:b]
+    dm = drift(mid)
+    return (int(ls[a]), int(ls[b - 1]), mid, dm) if dm <= float(cfg.max_drift_m) else (t0, t1, cents, d)
+
+
 def collect_stops(seq: TwinFolder, cfg: Any, progress: Callable[[str, int, int], None] | None = None
                   ) -> tuple[list[StopTargets], list[str]]:
     """Per-stop radar and LIDAR targets of ``seq``, and the messages of skipped stops."""
@@ -82,6 +99,10 @@ def collect_stops(seq: TwinFolder, cfg: Any, progress: Callable[[str, int, int],
     for i, (t0, t1, cents) in enumerate(wins):
         where = f"stop {i} ({t0} .. {t1} us)"
         d = drift(cents)
+        if d > float(cfg.max_drift_m):
+            t0, t1, cents, d = _steady_middle(seq.lidar_stamps_us, t0, t1, cents, cfg, d)
+            if d <= float(cfg.max_drift_m):
+                notes.append(f"{where}: its edges moved; kept its steady middle {t0} .. {t1} us")
         if d > float(cfg.max_drift_m):
             notes.append(f"{where} skipped: the targets moved {d:.3f} m during it (motion; limit "
                          f"max_drift_m={cfg.max_drift_m})" if np.isfinite(d) else

@@ -99,9 +99,10 @@ def find_stops(stamps_us: np.ndarray, centroids: list[np.ndarray], *, static_tol
     return stops
 
 
-def _distances(centroids: list[np.ndarray], same_m: float = 0.3) -> np.ndarray:
-    """``(sweeps, K)`` sensor distance of each of the first sweep's targets (NaN where missing)."""
-    ref = centroids[0]
+def _distances(centroids: list[np.ndarray], same_m: float = 0.3, ref: np.ndarray | None = None) -> np.ndarray:
+    """``(sweeps, K)`` sensor distance of each of the ``ref`` targets (default: the first sweep's)
+    in every sweep (NaN where missing)."""
+    ref = centroids[0] if ref is None else ref
     dist = np.full((len(centroids), len(ref)), np.nan)
     for i, x in enumerate(centroids):  # one iteration per sweep (tens), vectorised over targets
         if not len(x):
@@ -134,18 +135,28 @@ def trim(centroids: list[np.ndarray], tol_m: float) -> np.ndarray:
     return np.arange(best[1], best[1] + best[0])
 
 
+def _typical_sweep(centroids: list[np.ndarray], same_m: float) -> np.ndarray:
+    """The centroids of the sweep whose targets the other sweeps see most often (within ``same_m``):
+    a sweep that saw a reflector only in part has a centroid the others miss."""
+    def seen(ref: np.ndarray) -> int:
+        return int(np.isfinite(_distances(centroids, same_m, ref=ref)).sum())
+    return max(centroids, key=seen)  # one pass per sweep (tens)
+
+
 def drift(centroids: list[np.ndarray], same_m: float = 0.3) -> float:
-    """How far (m) the targets moved during a stop: the largest change of a target's mean sensor
+    """How far (m) the targets moved during a stop: the largest change of a target's median sensor
     distance from the first third of the sweeps to the last third (inf if none can be followed).
-    A target missing from a sweep (within ``same_m`` of the first sweep's) is left out there."""
+    The targets are those of the most typical sweep (:func:`_typical_sweep`); one missing from a
+    sweep (none within ``same_m``) is left out there. Medians, because a sweep now and then sees
+    only part of a reflector (its seam crossing it), and that centroid is off by centimetres."""
     c = [x for x in centroids if len(x)]
     if len(c) < 3:
         return np.inf
-    dist = _distances(c, same_m)
+    dist = _distances(c, same_m, ref=_typical_sweep(c, same_m))
     k = max(1, len(c) // 3)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a target absent from a whole third
-        move = np.abs(np.nanmean(dist[:k], axis=0) - np.nanmean(dist[-k:], axis=0))
+        move = np.abs(np.nanmedian(dist[:k], axis=0) - np.nanmedian(dist[-k:], axis=0))
     move = move[np.isfinite(move)]
     return float(move.max()) if len(move) >= 2 else np.inf
 
