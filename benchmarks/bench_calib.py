@@ -33,8 +33,12 @@ PARAMS = ("x", "y", "z", "roll", "pitch", "yaw")
 
 
 def seeds_arg(text: str) -> list[int]:
-    a, _, b = text.partition("-")
-    return list(range(int(a), int(b or a) + 1))
+    """``"0-3,5"`` -> ``[0, 1, 2, 3, 5]``."""
+    out = []
+    for part in text.split(","):
+        a, _, b = part.partition("-")
+        out += range(int(a), int(b or a) + 1)
+    return out
 
 
 def seeds_text(seeds: list[int]) -> str:
