@@ -1,12 +1,14 @@
 #!/usr/bin/env python
-"""Kill and rerun: ``ross sim`` and ``ross labels`` SIGKILLed at random moments, then run again.
+"""Kill and rerun: ``ross sim``, ``ross labels`` and ``ross train`` SIGKILLed at random moments, then run again.
 
-For each moment the command (a process group: its workers die with it) is killed after a
+The three commands: ``ross sim`` of a small twin with ``export=rosbag2`` (the bags too);
+``ross labels`` on its output; ``ross train`` whose ``prepare_data()`` generates and labels the
+same twin (then validates the untrained model; its data folder is compared). For each moment the command (a process group: its workers die with it) is killed after a
 random delay in ``[0, T]`` (``T``: the uninterrupted run's wall time), then run again to the
 end. The result must equal the uninterrupted run's (every file of the twin byte for byte; every
 HDF5 dataset and attribute, ``splits.yaml`` and the fidelity of ``labels_report.json``) and no
 temporary file may be left. Then two runs are started on one fresh output at once: both must
-succeed (one waits for the other's lock) with the same result.
+succeed (one waits for the other's lock; a training waits at the twin's and the labels' locks)\nwith the same result.
 
     python benchmarks/bench_kill_rerun.py --moments 20 [--seed 0] [--work DIR]
 
@@ -32,9 +34,17 @@ import h5py
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-#: a small twin: two sequences of 3 scans (about 2 s of work on one core, plus the imports)
-SIM = ["preset=quick", "progress=false", "sequences.radar_scans=[3,3]", "lidar.columns=256", "workers=2"]
+#: a small twin: two sequences of 3 scans (about 2 s of work on one core, plus the imports),
+#: also written as ROS 2 bags (the bag writer's atomicity is under test too)
+SIM = ["preset=quick", "progress=false", "sequences.radar_scans=[3,3]", "lidar.columns=256", "workers=2",
+       "export=rosbag2"]
 LABELS = ["progress=false", "workers=2"]
+#: a training run whose prepare_data() generates the same small twin and labels it (nominal
+#: extrinsic: the calibrated one would first simulate a calibration session, minutes), then
+#: validates the untrained model: the data folder it leaves is what is compared
+TRAIN = ["train=false", "logger=none", "trainer=cpu", "data.generate.sim.preset=quick",
+         "data.generate.sim.overrides=['sequences.radar_scans=[3,3]','lidar.columns=256','progress=false','workers=2']",
+         "data.generate.source.extrinsics=nominal", "data.generate.progress=false"]
 LOCKS = (".sim.lock", ".labels.lock")
 
 
@@ -69,10 +79,15 @@ def kill_after(cmd: list[str], delay_s: float) -> int | None:
 
 
 def _h5_digest(path: Path) -> str:
+    """Every dataset and attribute; of the ``config`` attribute not its ``hash``, which includes the
+    raw files' modification times (a freshly generated twin has other ones, by nature)."""
     h = hashlib.sha256()
     with h5py.File(path, "r") as f:
         for key in sorted(f.attrs):
-            h.update(f"{key}={f.attrs[key]!r}".encode())
+            value = f.attrs[key]
+            if key == "config":
+                value = json.dumps({k: v for k, v in json.loads(value).items() if k != "hash"}, sort_keys=True)
+            h.update(f"{key}={value!r}".encode())
         def visit(name: str, obj) -> None:
             if isinstance(obj, h5py.Dataset):
                 h.update(name.encode())
@@ -101,7 +116,7 @@ def snapshot(folder: Path) -> dict[str, str]:
 def temporaries(folder: Path) -> list[str]:
     from ross.fileio import TEMPORARY
 
-    return sorted(str(p.relative_to(folder)) for p in folder.rglob(".*") if p.is_file() and TEMPORARY.match(p.name))
+    return sorted(str(p.relative_to(folder)) for p in folder.rglob(".*") if TEMPORARY.match(p.name))
 
 
 def compare(name: str, got: Path, want: dict[str, str]) -> list[str]:
@@ -123,55 +138,65 @@ def main(argv: list[str] | None = None) -> int:
     return report(kill_and_rerun(args.moments, args.seed, args.work))
 
 
+def cases(ref_twin: Path) -> dict[str, tuple]:
+    """``name -> (command for an output folder, the folder of it to compare)``."""
+    return {
+        "sim": (lambda out: command("sim", [*SIM, f"out_dir={out}"]), lambda out: out),
+        "labels": (lambda out: command("labels", [f"raw_dir={ref_twin}", f"out_dir={out}", *LABELS]), lambda out: out),
+        "train": (lambda out: command("train", [*TRAIN, f"paths.data_dir={out}/data", f"hydra.run.dir={out}/run"]),
+                  lambda out: out / "data"),
+    }
+
+
 def kill_and_rerun(moments: int, seed: int = 0, work: Path | None = None) -> dict:
     """Run the whole check; returns the measurements and the problems found (none when it holds)."""
     rng = random.Random(seed)
     work = Path(tempfile.mkdtemp(prefix="kill_rerun_")) if work is None else work
     work.mkdir(parents=True, exist_ok=True)
-    ref_twin, ref_h5 = work / "ref_twin", work / "ref_h5"
-    t_sim = run(command("sim", [*SIM, f"out_dir={ref_twin}"]))
-    t_labels = run(command("labels", [f"raw_dir={ref_twin}", f"out_dir={ref_h5}", *LABELS]))
-    want_twin, want_h5 = snapshot(ref_twin), snapshot(ref_h5)
-    results: dict = {"sim_s": t_sim, "labels_s": t_labels, "kills": [], "problems": []}
+    ref_twin = work / "ref_sim"
+    results: dict = {"kills": [], "problems": []}
+    want, limit = {}, {}
+    for name, (make, data) in cases(ref_twin).items():  # sim first: labels reads its output
+        out = work / f"ref_{name}"
+        limit[name] = results[f"{name}_s"] = run(make(out))
+        want[name] = snapshot(data(out))
     for k in range(moments):
-        for name, limit, make in (("sim", t_sim, lambda out: command("sim", [*SIM, f"out_dir={out}"])),
-                                  ("labels", t_labels,
-                                   lambda out: command("labels", [f"raw_dir={ref_twin}", f"out_dir={out}", *LABELS]))):
+        for name, (make, data) in cases(ref_twin).items():
             out = work / f"{name}_{k:02d}"
-            delay = rng.uniform(0.0, limit)
+            delay = rng.uniform(0.0, limit[name])
             finished = kill_after(make(out), delay)
             left = len(temporaries(out)) if out.exists() else 0
             run(make(out))
             results["kills"].append({"command": name, "delay_s": round(delay, 2), "finished_first": finished is not None,
                                      "temporaries_after_kill": left})
-            results["problems"] += compare(f"{name} killed at {delay:.2f} s", out, want_twin if name == "sim" else want_h5)
+            results["problems"] += compare(f"{name} killed at {delay:.2f} s", data(out), want[name])
             shutil.rmtree(out)
-    for name, make, want in (("sim", lambda out: command("sim", [*SIM, f"out_dir={out}"]), want_twin),
-                             ("labels", lambda out: command("labels", [f"raw_dir={ref_twin}", f"out_dir={out}", *LABELS]),
-                              want_h5)):
+    for name, (make, data) in cases(ref_twin).items():
         out = work / f"{name}_twice"
-        procs = [subprocess.Popen(make(out), env=environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-                 for _ in range(2)]
-        outs = [p.communicate(timeout=900) for p in procs]
+        cmds = [make(out), make(out)]
+        if name == "train":  # two trainings on one data folder, each with its own run folder
+            cmds[1] = [c.replace(f"{out}/run", f"{out}/run2") for c in cmds[1]]
+        procs = [subprocess.Popen(c, env=environment(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                 for c in cmds]
+        outs = [p.communicate(timeout=900)[0] for p in procs]
         codes = [p.returncode for p in procs]
-        waited = sum("waiting for another run" in o[0] for o in outs)
-        results[f"{name}_twice"] = {"exit_codes": codes, "one_waited": waited == 1}
+        results[f"{name}_twice"] = {"exit_codes": codes, "waited": sum("waiting for another run" in o for o in outs)}
         if codes != [0, 0]:
-            results["problems"].append(f"{name} twice at once: exit codes {codes}: {outs[0][1][-500:]} {outs[1][1][-500:]}")
-        results["problems"] += compare(f"{name} twice at once", out, want)
+            results["problems"].append(f"{name} twice at once: exit codes {codes}: {outs[0][-500:]} {outs[1][-500:]}")
+        results["problems"] += compare(f"{name} twice at once", data(out), want[name])
     shutil.rmtree(work, ignore_errors=True)
     return results
 
 
 def report(results: dict) -> int:
     kills = results["kills"]
-    for name in ("sim", "labels"):
+    for name in ("sim", "labels", "train"):
         mine = [k for k in kills if k["command"] == name]
         cut = [k for k in mine if not k["finished_first"]]
         print(f"{name}: uninterrupted {results[f'{name}_s']:.1f} s; {len(mine)} kills ({len(cut)} before the end, "
               f"{sum(k['temporaries_after_kill'] > 0 for k in cut)} of them left temporary files, removed by the rerun); "
-              f"two at once: exit {results[f'{name}_twice']['exit_codes']}, one waited: "
-              f"{results[f'{name}_twice']['one_waited']}")
+              f"two at once: exit {results[f'{name}_twice']['exit_codes']}, runs that waited for the other's lock: "
+              f"{results[f'{name}_twice']['waited']}")
     print("kill moments (s):", ", ".join(f"{k['command']} {k['delay_s']}" for k in kills))
     for p in results["problems"]:
         print("PROBLEM:", p)

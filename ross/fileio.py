@@ -6,6 +6,7 @@ from __future__ import annotations
 import fcntl
 import os
 import re
+import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -33,36 +34,43 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         tmp.unlink(missing_ok=True)
 
 
-#: the names :func:`atomic_path` (``.<stem>.<pid>.tmp<suffix>``) and the HDF5 writer
-#: (``.<name>.<pid>.tmp``) give their temporary files
+#: the names :func:`atomic_path` (``.<stem>.<pid>.tmp<suffix>``), the HDF5 writer
+#: (``.<name>.<pid>.tmp``) and the bag writer (a folder ``.<bag>.<pid>.tmp``) give their temporaries
 TEMPORARY = re.compile(r"^\..+\.\d+\.tmp(\.[^.]+)?$")
 
 
-def remove_temporaries(folder: str | Path, recursive: bool = False) -> list[Path]:
-    """Delete the temporary files of atomic writes in ``folder`` (a killed run's leftovers: call it
-    while holding the folder's lock); returns them."""
+def remove_temporaries(folder: str | Path, recursive: bool = False, of: str | None = None) -> list[Path]:
+    """Delete the temporary files and folders of atomic writes in ``folder`` (a killed run's
+    leftovers: call it while holding the folder's lock), or only those of the file named ``of``
+    (while holding that file's lock); returns them."""
     folder = Path(folder)
     if not folder.is_dir():
         return []
     found = [p for p in (folder.rglob(".*") if recursive else folder.glob(".*"))
-             if p.is_file() and TEMPORARY.match(p.name)]
+             if TEMPORARY.match(p.name) and (of is None or p.name.startswith(f".{of}."))]
     for p in found:
-        p.unlink(missing_ok=True)
+        if p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
     return found
 
 
 @contextmanager
-def folder_lock(folder: str | Path, name: str, who: str) -> Iterator[None]:
-    """An exclusive advisory lock on ``folder`` (the file ``<folder>/<name>``, created with the
-    folder): a second run on the same folder waits, saying so, then finds the first one's work
-    done. The lock dies with its process (a SIGKILL releases it)."""
+def folder_lock(folder: str | Path, name: str, who: str, *, shared: bool = False) -> Iterator[None]:
+    """An advisory lock on ``folder`` (the file ``<folder>/<name>``, created with the folder): a
+    second run on the same folder waits, saying so, then finds the first one's work done.
+    ``shared``: many holders at once (the jobs of a fan-out, each with its own exclusive lock
+    besides), none while an exclusive holder has it. The lock dies with its process (a SIGKILL
+    releases it)."""
     folder = make_dir(folder, "out_dir")
-    with open(folder / name, "w") as f:
+    mode = fcntl.LOCK_SH if shared else fcntl.LOCK_EX
+    with open(folder / name, "a") as f:
         try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(f, mode | fcntl.LOCK_NB)
         except BlockingIOError:
             print(f"{who}: waiting for another run to finish with {folder} (lock {folder / name})", flush=True)
-            fcntl.flock(f, fcntl.LOCK_EX)
+            fcntl.flock(f, mode)
         try:
             yield
         finally:

@@ -19,6 +19,7 @@ from omegaconf import OmegaConf
 from torch import nn
 
 from ross.errors import RossConfigError
+from ross.fileio import atomic_path
 from ross.models.segmentation import load_net_checkpoint, read_checkpoint
 from ross.utils.instantiate import instantiate
 
@@ -70,19 +71,18 @@ def export(net: nn.Module, out: str | Path, fmt: str, *, in_channels: int, size_
     out.parent.mkdir(parents=True, exist_ok=True)
     model = LogitsOnly(net)
     example = torch.randn(2, in_channels, size_px, size_px)
-    tmp = out.with_name(out.name + ".tmp")
-    with torch.no_grad():
+    if fmt == "onnx":
+        try:
+            import onnx  # noqa: F401  (the exporter needs it)
+        except ImportError:
+            raise RossConfigError("format=onnx needs the `export` extra: pip install -e '.[export]'") from None
+    with torch.no_grad(), atomic_path(out) as tmp:
         if fmt == "torchscript":
             torch.jit.trace(model, example).save(str(tmp))
         else:
-            try:
-                import onnx  # noqa: F401  (the exporter needs it)
-            except ImportError:
-                raise RossConfigError("format=onnx needs the `export` extra: pip install -e '.[export]'") from None
             torch.onnx.export(model, (example,), str(tmp), input_names=["radar"], output_names=["logits"],
                               dynamic_axes={"radar": {0: "batch"}, "logits": {0: "batch"}}, opset_version=int(opset),
                               dynamo=False)
-    tmp.replace(out)
     return out
 
 

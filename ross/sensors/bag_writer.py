@@ -98,7 +98,7 @@ def write_sequence_bag(seq: TwinFolder | str | Path, bag_path: str | Path, *, to
     if bag_path.exists() and not overwrite:
         raise RossDataError(f"{bag_path}: bag already exists; refusing to overwrite")
     bag_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp_root = bag_path.parent / f".{bag_path.name}.tmp-{os.getpid()}"
+    tmp_root = bag_path.parent / f".{bag_path.name}.{os.getpid()}.tmp"  # fileio.TEMPORARY
     if tmp_root.exists():
         shutil.rmtree(tmp_root)
     tmp_root.mkdir()

@@ -15,7 +15,7 @@ from typing import Sequence
 from omegaconf import DictConfig, OmegaConf
 
 from ross.errors import WRITE_ERRNOS, RossConfigError, RossError, write_error
-from ross.fileio import folder_lock, make_dir, read_yaml, remove_temporaries, write_yaml
+from ross.fileio import atomic_path, folder_lock, make_dir, read_yaml, remove_temporaries, write_yaml
 from ross.parallel import Report, run_jobs
 from ross.sensors.twin_folder import META
 from ross.sim.config import fingerprint, load_config, sequence_names
@@ -125,12 +125,14 @@ def export_rosbags(paths: list[Path]) -> None:
         return
     bags = paths[0].parent / "rosbag2"
     make_dir(bags, "rosbag2 export folder")
+    remove_temporaries(bags)  # a killed export's half-written bag (run() holds the lock)
     for p in paths:
         if not (bags / p.name).exists():
             write_sequence_bag(p, bags / p.name)
     splits = paths[0].parent / "splits.yaml"
     if splits.is_file():
-        shutil.copyfile(splits, bags / "splits.yaml")
+        with atomic_path(bags / "splits.yaml") as tmp:
+            shutil.copyfile(splits, tmp)
 
 
 def generate(out_dir: str | Path, preset: str = "default", seed: int = 0,
