@@ -20,6 +20,7 @@ splits: null          # null = raw_dir/splits.yaml (the twin), else all to train
 workers: 2            # processes, parallel over sequences
 progress: true        # rich progress bars
 overwrite: false      # rebuild even fresh files
+fan_out_job: false    # set by `ross labels -m` for its jobs: build these sequences only (splits and report come after)
 
 # the Cartesian grid (DESIGN §3); null = the source's truth grid (the twin's meta.yaml)
 grid:

@@ -14,17 +14,18 @@ from typing import Any
 import hydra
 from omegaconf import DictConfig
 
-from ross.config import CONF_DIR, HYDRA_VERSION_BASE
+from ross.config import HYDRA_VERSION_BASE, config_root
 from ross.utils.instantiate import exit_on_ross_error
 
 
 def run_program(config_name: str, task: Callable[[DictConfig], Any], subcommand: str, argv: list[str]) -> int:
-    """Run ``task`` under ``@hydra.main`` on ``CONF_DIR/<config_name>.yaml`` with the overrides
+    """Run ``task`` under ``@hydra.main`` on ``<config_name>.yaml`` (in its
+    :func:`~ross.config.config_root`) with the overrides
     ``argv``; returns the exit code (a :class:`~ross.errors.RossError` is one line and 2, a Hydra
     error Hydra's message and 1)."""
     full = [sys.argv[0], subcommand, *argv]
 
-    @hydra.main(config_path=str(CONF_DIR), config_name=config_name, **HYDRA_VERSION_BASE)
+    @hydra.main(config_path=str(config_root(config_name)), config_name=config_name, **HYDRA_VERSION_BASE)
     @exit_on_ross_error(f"ross {subcommand}")
     def program(cfg: DictConfig) -> Any:
         # Lightning's DDP launcher starts the other ranks with this process's sys.argv: let it

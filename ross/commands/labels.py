@@ -34,11 +34,11 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] in ("-h", "--help"):
         print(f"usage: {usage()}\n\n{__doc__}")
         return 0
-    cfg = compose_labels(argv)
-    from ross.datasets.labelgen.prepare import prepare_labels
+    from ross.datasets.labelgen.fanout import fan_out, is_multirun
     from ross.datasets.labelgen.fidelity import summary_line
+    from ross.datasets.labelgen.prepare import prepare_labels
 
-    out_dir, summary = prepare_labels(cfg)
+    out_dir, summary = fan_out(argv) if is_multirun(argv) else prepare_labels(compose_labels(argv))
     report = Path(out_dir) / "labels_report.json"
     print(f"ross labels: {out_dir}: built {len(summary['built'])}, fresh {len(summary['skipped_fresh'])}")
     if report.is_file():

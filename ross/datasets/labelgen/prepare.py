@@ -40,6 +40,13 @@ def ensure_dataset(cfg: Mapping[str, Any]) -> Path:
 
 def prepare_labels(full: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
     """:func:`ensure_dataset` of a complete labels config; also returns the run summary."""
+    return generate_labels(prepare_inputs(full))
+
+
+def prepare_inputs(full: Mapping[str, Any]) -> dict[str, Any]:
+    """What label generation reads, made first: the twin's recording when ``raw_dir`` is incomplete,
+    and with ``source.extrinsics=calibrated`` its calibration; returns the config to label with
+    (``calibrated`` replaced by the calibration file)."""
     raw_dir = Path(full["raw_dir"]) if full.get("raw_dir") else None
     if raw_dir is None:
         raise RossConfigError("raw_dir is not set (ross labels raw_dir=DIR, or data.generate.raw_dir)")
@@ -55,7 +62,7 @@ def prepare_labels(full: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
         from ross.calib.twin_session import twin_calibration
 
         full = dict(full, source=dict(src, extrinsics=str(twin_calibration(raw_dir, sim))))
-    return generate_labels(full)
+    return dict(full)
 
 
-__all__ = ["ensure_dataset", "prepare_labels", "raw_is_complete"]
+__all__ = ["ensure_dataset", "prepare_inputs", "prepare_labels", "raw_is_complete"]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping
+from contextlib import ExitStack
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -94,9 +95,15 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
             raise RossConfigError(f"sequences={unknown} are not in {source.raw_dir} (have {', '.join(names)})")
         names = wanted
     summary: dict[str, Any] = {"sequences": {}, "skipped_fresh": [], "built": []}
-    with folder_lock(out_dir, LOCK_NAME, "ross labels"):
-        # holding the lock, any temporary file is a leftover of a killed run (HDF5, report, splits)
-        remove_temporaries(out_dir)
+    job = bool(cfg.get("fan_out_job"))
+    # a fan-out's jobs share the folder, each holding its sequences' own locks; a plain run has it alone
+    with folder_lock(out_dir, LOCK_NAME, "ross labels", shared=job), ExitStack() as locks:
+        if job:
+            for name in names:
+                locks.enter_context(folder_lock(out_dir, f".{name}.h5.lock", "ross labels"))
+                remove_temporaries(out_dir, of=f"{name}.h5")  # a killed job's half-written file
+        else:  # holding the lock, any temporary file is a leftover of a killed run (HDF5, report, splits)
+            remove_temporaries(out_dir)
         todo = []
         for name in names:
             rec = source.open(name)
@@ -110,13 +117,25 @@ def generate_labels(cfg: Mapping[str, Any]) -> tuple[Path, dict[str, Any]]:
             summary["sequences"] = _run_all(cfg, todo)
             summary["built"] = [n for n, _ in todo]
             print_notices(summary["sequences"], str((cfg.get("odometry") or {}).get("kind", "")))
+        if job:  # splits and report are the merge's, over all the jobs' files (ross.datasets.labelgen.fanout)
+            return out_dir, summary
         _write_splits(out_dir, source, names, cfg)
         report_cfg = cfg.get("report") or {}
-        if report_cfg.get("enabled", True) and (todo or not (out_dir / REPORT).is_file()):
+        if report_cfg.get("enabled", True) and (todo or report_is_stale(out_dir, names)):
             from ross.datasets.labelgen.fidelity import write_report
 
             write_report(out_dir, names, summary, cfg)
     return out_dir, summary
+
+
+def report_is_stale(out_dir: Path, names: list[str]) -> bool:
+    """True when ``labels_report.json`` is missing or older than one of the sequence files (which a
+    fan-out's jobs, or a killed run before its report, built)."""
+    report = out_dir / REPORT
+    if not report.is_file():
+        return True
+    t = report.stat().st_mtime_ns
+    return any((out_dir / f"{n}.h5").stat().st_mtime_ns > t for n in names if (out_dir / f"{n}.h5").is_file())
 
 
 def print_notices(sequences: Mapping[str, Mapping[str, Any]], odometry: str = "", prog: str = "ross labels") -> None:
@@ -151,4 +170,4 @@ def _write_splits(out_dir: Path, source: Source, names: list[str], cfg: Mapping[
     write_yaml(out_dir / "splits.yaml", splits)
 
 
-__all__ = ["generate_labels", "is_fresh", "open_source", "SequenceStats"]
+__all__ = ["generate_labels", "is_fresh", "open_source", "report_is_stale", "SequenceStats"]

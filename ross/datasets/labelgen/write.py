@@ -27,7 +27,8 @@ from ross.sensors.navtech import grid_coordinates, xy_to_pixel
 #: bump when the generated content changes for the same config (part of the config hash)
 LABELGEN_VERSION = 1
 #: config keys that do not change the files (not hashed)
-UNHASHED = {"raw_dir", "out_dir", "workers", "progress", "report", "overwrite", "sequences", "splits", "sim"}
+UNHASHED = {"raw_dir", "out_dir", "workers", "progress", "report", "overwrite", "sequences", "splits", "sim",
+            "fan_out_job"}
 #: keys added after files were first made, with their defaults: recorded and hashed only when set to
 #: something else, so that files made before them stay fresh and byte-identical
 ADDED_KEYS: dict[tuple[str, str], Any] = {
