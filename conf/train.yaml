@@ -35,5 +35,8 @@ validate: true
 ckpt_path: null
 # seeds python, numpy, torch and the loader workers: a CPU run is then repeatable
 seed: 42
+# torch.compile the network in place (nn.Module.compile: checkpoints keep their keys): false |
+# true | {backend: inductor|aot_eager|eager, mode: default|reduce-overhead|max-autotune, dynamic: ...}
+compile: false
 # what train.py returns to a sweeper
 optimized_metric: val/mIoU

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import inspect
 import logging
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import lightning as L
+import torch
 from lightning.pytorch.callbacks import LearningRateMonitor, ModelCheckpoint
 from omegaconf import DictConfig, OmegaConf
 
@@ -78,6 +80,17 @@ def best_checkpoint(trainer: L.Trainer) -> str | None:
     return None
 
 
+def compile_net(net: torch.nn.Module, spec: Any) -> None:
+    """``torch.compile`` ``net`` in place as ``spec`` says (false/None: not; true: the defaults; a
+    mapping: :func:`torch.compile`'s keywords). In place, so its ``state_dict`` keys, and so the
+    checkpoints, export and resume, are those of the plain network."""
+    if not spec:
+        return
+    if spec is not True and not isinstance(spec, Mapping):
+        raise RossConfigError(f"compile={spec!r}: expected false, true or a mapping of torch.compile's keywords")
+    net.compile(**({} if spec is True else dict(spec)))
+
+
 def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     """Train (and validate) as ``cfg`` says; returns ``(metrics, objects)`` (lightning-hydra-template style)."""
     if cfg.get("seed") is not None:
@@ -85,6 +98,7 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     log.info("experiment %s: data <%s>, model <%s>", cfg.get("name"), cfg.data.get("_target_"), cfg.model.get("_target_"))
     datamodule = instantiate(cfg.data)
     net = instantiate(cfg.model)
+    compile_net(net, cfg.get("compile"))
     net_config = OmegaConf.to_container(cfg.model, resolve=True)
     if "checkpoint" in net_config:  # the weights are the checkpoint's own, not the initialisation file
         net_config["checkpoint"] = None

@@ -116,6 +116,21 @@ def test_seed_makes_a_cpu_run_repeatable(data_root: Path, tmp_path: Path) -> Non
     assert m3["val/loss"] != m1["val/loss"]
 
 
+def test_compile_option_compiles_in_place_and_keeps_checkpoint_keys(data_root: Path, tmp_path: Path) -> None:
+    """``compile={backend: eager}`` (no C compiler needed): the run trains through the compiled
+    module and its checkpoint has the plain network's keys (``_orig_mod.`` would break export,
+    eval and resume)."""
+    def net_keys(objects: dict) -> list[str]:
+        ckpt = torch.load(objects["checkpoint"], map_location="cpu", weights_only=True)
+        return sorted(k for k in ckpt["state_dict"] if k.startswith("net."))
+
+    _, _, compiled = _run(data_root, tmp_path / "c", ["compile={backend: eager}"])
+    assert getattr(compiled["task"].net, "_compiled_call_impl", None) is not None
+    _, _, plain = _run(data_root, tmp_path / "p", [])
+    assert getattr(plain["task"].net, "_compiled_call_impl", None) is None
+    assert net_keys(compiled) and net_keys(compiled) == net_keys(plain)
+
+
 def _logged_steps(run: Path) -> list[int]:
     with open(run / "csv" / "metrics.csv") as f:
         return [int(r["step"]) for r in csv.DictReader(f) if r.get("train/loss_step")]

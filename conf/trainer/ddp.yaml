@@ -6,6 +6,8 @@ defaults:
 strategy: ddp
 accelerator: auto
 devices: 2
+# machines: on SLURM, the job's nodes (devices is then per node); see README "Scaling up"
+num_nodes: 1
 # SyncBatchNorm is GPU-only in PyTorch: trainer.sync_batchnorm=true on GPUs
 sync_batchnorm: false
 use_distributed_sampler: true
