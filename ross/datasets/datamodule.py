@@ -95,7 +95,8 @@ class RadarSegDataModule(L.LightningDataModule):
         if "names" not in classes or "groups" not in classes:
             raise RossConfigError("the classes config needs `names` and `groups`")
         self.class_names: list[str] = list(classes["names"])
-        self.remap = build_remap(self.class_names, classes["groups"])
+        self.class_groups: dict[str, list[str]] = {str(k): [str(m) for m in v] for k, v in classes["groups"].items()}
+        self.remap = build_remap(self.class_names, self.class_groups)
         self.augment = BevAugment.from_config(_plain(augment))
         self.generate = _plain(generate)
         if int(batch_size) < 1:
@@ -231,6 +232,17 @@ class RadarSegDataModule(L.LightningDataModule):
             first_frames=self.first_frames,
             mask_dtype=torch.uint8,
         )
+
+    def inference_config(self) -> dict[str, Any]:
+        """How a network input is made, as a checkpoint records it for ``ross predict``: ``frames``,
+        ``first_frames``, ``normalization`` (kind, base, and the training split's mean/std), the grid
+        (``size_px``, ``resolution_m``) of the training files, and the ``class_groups``."""
+        train = self.datasets.get("train") or self.build_dataset("train")
+        norm = train.normalization
+        return {"frames": self.frames, "first_frames": self.first_frames,
+                "normalization": {"kind": norm.kind, "base": norm.base, "mean": norm.mean, "std": norm.std},
+                "size_px": int(train.size_px), "resolution_m": float(train.resolution_m),
+                "class_groups": {k: list(v) for k, v in self.class_groups.items()}}
 
     def class_frequencies(self, split: str = "train") -> np.ndarray:
         """``(num_classes,) float64`` share of valid, non-ignored pixels per training class in ``split``."""

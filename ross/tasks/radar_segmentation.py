@@ -87,6 +87,10 @@ class RadarSegTask(L.LightningModule):
         test_prefix: logging prefix of the test loop (eval.py sets it to the split it evaluates).
         net_config: the builder config that rebuilds ``net`` (``_target_`` and its arguments),
             saved in checkpoints so that ``ross export`` and inference need no training config.
+
+    At fit start the task also records the data module's ``inference_config()`` (frames, first
+    frames, the normalisation with the training split's statistics, the grid, the class groups) as
+    the hyper-parameter ``inference``: what ``ross predict`` needs to make the training's input.
     """
 
     def __init__(self, net: nn.Module, optimizer: Callable[..., torch.optim.Optimizer] | None = None,
@@ -131,9 +135,14 @@ class RadarSegTask(L.LightningModule):
 
     # -- set-up -----------------------------------------------------------------------------
     def setup(self, stage: str) -> None:
+        if stage != "fit":
+            return
         kind = self.hparams["class_weights"]
-        if stage == "fit" and isinstance(kind, str):
-            dm = self.trainer.datamodule
+        dm = self.trainer.datamodule
+        record = getattr(dm, "inference_config", None)
+        if callable(record):
+            self.hparams["inference"] = record()
+        if isinstance(kind, str):
             freqs = getattr(dm, "class_frequencies", None)
             if freqs is None:
                 raise RossConfigError(f"task.class_weights={kind} needs a data module with class_frequencies")
