@@ -6,6 +6,7 @@ from __future__ import annotations
 import fcntl
 import os
 import re
+import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -31,6 +32,27 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+@contextmanager
+def atomic_dir(path: str | Path) -> Iterator[Path]:
+    """A temporary folder beside ``path`` (hidden) to fill: it replaces ``path`` (an earlier folder of that
+    name is removed) when the block ends without error, and is removed otherwise."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        yield tmp
+        if path.exists():
+            old = path.with_name(f".{path.name}.{os.getpid()}.old")
+            os.replace(path, old)
+            os.replace(tmp, path)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 #: the names :func:`atomic_path` (``.<stem>.<pid>.tmp<suffix>``) and the HDF5 writer
@@ -87,6 +109,19 @@ def write_png(path: str | Path, image: np.ndarray) -> None:
             raise RossDataError(f"{path}: could not write PNG ({str(e).strip().splitlines()[-1]})") from None
         if not ok:
             raise RossDataError(f"{path}: could not write PNG")
+
+
+def write_gif(path: str | Path, frames: list[np.ndarray], fps: float) -> None:
+    """Write ``frames`` (each ``(H, W, 3) uint8`` RGB, one size) as an animated GIF that loops, at ``fps``
+    frames per second, atomically (Pillow, which matplotlib already needs)."""
+    from PIL import Image
+
+    if not frames:
+        raise RossDataError(f"{path}: an animated GIF needs at least one frame")
+    images = [Image.fromarray(np.ascontiguousarray(f)) for f in frames]
+    with atomic_path(path) as tmp:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                       duration=max(20, round(1000.0 / fps)), loop=0)
 
 
 def read_yaml(path: str | Path) -> Any:

@@ -41,7 +41,7 @@ def from_mapping(cls: type[T], node: Mapping[str, Any] | None, where: str, *, ig
             continue
         if key not in fields:
             raise RossConfigError(_unknown(key, fields + sorted(ignore), where))
-        values[key] = _checked(value, hints[key], f"{where}.{key}")
+        values[key] = _checked(value, hints[key], f"{where}.{key}" if where else key)
     return cls(**values)
 
 

@@ -111,3 +111,16 @@ def colour_table() -> np.ndarray:
     for i, (_, rgb) in RELLIS3D.items():
         table[i] = rgb
     return table
+
+
+def class_colours(names: Sequence[str], groups: Mapping[str, Sequence[str]]) -> np.ndarray:
+    """``(K, 3) uint8`` RGB colour per training class: the RELLIS-3D colour of the first class of its
+    group (cls3: ground = grass green, bushes = bush pink, obstacles = vehicle yellow); grey for an
+    empty group."""
+    build_remap(names, groups)  # the same checks: every name has a group of known, distinct classes
+    table = colour_table()
+    out = np.full((len(names), 3), 128, dtype=np.uint8)
+    for k, name in enumerate(names):
+        if len(groups[name]):
+            out[k] = table[rellis_id(groups[name][0])]
+    return out

@@ -19,11 +19,11 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import cv2
 import h5py
 import numpy as np
 
 from ross.analysis.metrics import per_class_acc, per_class_iou
+from ross.analysis.overlay import enlarge, radar_grey, tint
 from ross.fileio import write_png, write_text
 from ross.taxonomy import (
     BUSHES,
@@ -172,14 +172,9 @@ def write_overlay(h5_path: Path, png_path: Path, scans: int = 3) -> None:
     with h5py.File(h5_path, "r") as f:
         n = f["radar"].shape[0]
         for i in np.linspace(0, n - 1, min(scans, n)).round().astype(int):
-            radar = f["radar"][i].astype(np.float64)
-            hi = np.percentile(radar[radar > 0], 99.5) if np.any(radar > 0) else 1.0
-            grey = np.clip(radar / max(hi, 1.0) * 255, 0, 255).astype(np.uint8)
-            grey3 = cv2.cvtColor(grey, cv2.COLOR_GRAY2BGR)
+            grey3 = radar_grey(f["radar"][i])
             label, valid = f["label"][i], f["valid"][i]
-            gen = grey3.copy()
-            gen[valid] = (0.35 * grey3[valid] + 0.65 * colours[label[valid]]).astype(np.uint8)
-            panels = [grey3, gen]
+            panels = [grey3, tint(grey3, colours[label], valid)]
             if "truth" in f:
                 truth = f["truth"][i]
                 panels.append(colours[truth])
@@ -195,7 +190,4 @@ def write_overlay(h5_path: Path, png_path: Path, scans: int = 3) -> None:
                 row = np.concatenate([row, sep, p], axis=1)
             rows.append(row)
     img = np.concatenate([np.concatenate([r, np.full((4, r.shape[1], 3), 128, np.uint8)], axis=0) for r in rows], axis=0)
-    scale = max(1, 256 // rows[0].shape[0])
-    if scale > 1:
-        img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
-    write_png(png_path, img)
+    write_png(png_path, enlarge(img, height_px=rows[0].shape[0]))
