@@ -26,6 +26,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "calib": ("ross.commands.calib", "LIDAR-RADAR extrinsic calibration from reflector stops (Hydra overrides)"),
     "analyze": ("ross.commands.analyze", "`ross analyze intensity` (Fig. 5), `ross analyze radar-stats`"),
     "export": ("ross.commands.export", "a trained radar checkpoint as ONNX or TorchScript, checked"),
+    "predict": ("ross.commands.predict", "a trained radar model on new scans: class maps, overlays, a GIF"),
     "bench": ("ross.commands.bench", "the model zoo's table: cost of every radar model and its runs' mIoU"),
 }
 

@@ -52,10 +52,12 @@ def net_config_of(path: Path, ckpt: Any) -> dict[str, Any]:
                           f"{run_cfg}; export needs one of them to rebuild the network")
 
 
-def rebuild_net(path: str | Path) -> tuple[nn.Module, dict[str, Any]]:
-    """The checkpoint's network with its weights (eval mode) and its builder config."""
+def rebuild_net(path: str | Path, ckpt: Any = None) -> tuple[nn.Module, dict[str, Any]]:
+    """The checkpoint's network with its weights (eval mode) and its builder config; ``ckpt``: the
+    file's content when the caller has read it already (:func:`read_checkpoint`)."""
     path = Path(path).expanduser()
-    ckpt = read_checkpoint(path)
+    if ckpt is None:
+        ckpt = read_checkpoint(path)
     config = net_config_of(path, ckpt)
     net = instantiate(config)
     load_net_checkpoint(net, path, ckpt)
