@@ -146,6 +146,28 @@ def _disk_full(tmp: Path, monkeypatch: pytest.MonkeyPatch) -> list[str]:
     return _labels(tmp)
 
 
+def _predict(tmp: Path, ckpt: Path, inp: Path, *extra: str) -> list[str]:
+    return ["predict", f"ckpt={ckpt}", f"input={inp}", f"out={tmp / 'pred'}", "progress=false", *extra]
+
+
+def _saved(path: Path, obj: object) -> Path:
+    torch.save(obj, path)
+    return path
+
+
+def _without_input_record(tmp: Path) -> Path:
+    """A real checkpoint as a run older than ``ross predict`` wrote it (no ``hyper_parameters.inference``)."""
+    ckpt = torch.load(_checkpoint(tmp), map_location="cpu", weights_only=True)
+    del ckpt["hyper_parameters"]["inference"]
+    return _saved(tmp / "old.ckpt", ckpt)
+
+
+def _lidar_ckpt(tmp: Path) -> Path:
+    return _saved(tmp / "lidar.ckpt", {"state_dict": {}, "hyper_parameters": {
+        "class_names": ["ground", "bushes", "obstacles"], "net_config": {"_target_": "ross.models.cylinder3d"},
+        "rellis_ids": [3, 19, 4]}})
+
+
 def _sim(tmp: Path, *extra: str) -> list[str]:
     return ["sim", "preset=quick", f"out_dir={tmp / 'twin'}", "progress=false", "sequences.radar_scans=[2,2]",
             "lidar.columns=128", *extra]
@@ -254,6 +276,26 @@ CASES = [
     Case("train: resume from a checkpoint of other classes", lambda t: _train(t, f"ckpt_path={_checkpoint(t)}",
                                                                               "classes=cls2_2"),
          ("last.ckpt", "trained for classes")),
+    # ross predict: the checkpoint, the input, the output folder
+    Case("predict: checkpoint missing", lambda t: _predict(t, t / "none.ckpt", _h5(t)), ("none.ckpt", "not found")),
+    Case("predict: not a radar checkpoint (a plain tensor file)",
+         lambda t: _predict(t, _saved(t / "weights.pt", {"w": torch.zeros(2)}), _h5(t)),
+         ("weights.pt", "not a ross radar checkpoint")),
+    Case("predict: a LIDAR checkpoint", lambda t: _predict(t, _lidar_ckpt(t), _h5(t)),
+         ("lidar.ckpt", "LIDAR segmentation checkpoint", "ross lidar-label")),
+    Case("predict: checkpoint without its input record (an older run)",
+         lambda t: _predict(t, _without_input_record(t), t / "h5"), ("old.ckpt", "does not record how its input was made")),
+    Case("predict: input missing", lambda t: _predict(t, _checkpoint(t), t / "nothing"), ("nothing", "input not found")),
+    Case("predict: input of no kind it reads", lambda t: (t / "notes").mkdir() or (t / "notes" / "a.txt").write_text(
+        "x") and _predict(t, _checkpoint(t), t / "notes"), ("notes", "not an input ross predict reads", "PNG", "bag")),
+    Case("predict: a corrupt radar PNG among the scans",
+         lambda t: _truncate(_first(_raw(t) / "radar", "*.png"), 200) or _predict(t, _checkpoint(t), t / "raw" / "seq_a"),
+         ("seq_a/radar/", ".png", "not a readable PNG")),
+    Case("predict: a grid for an HDF5 input", lambda t: _predict(t, _checkpoint(t), t / "h5", "grid.size_px=32"),
+         ("grid.size_px", "HDF5", "own grid")),
+    Case("predict: out/<sequence> is another folder",
+         lambda t: (t / "pred" / "a").mkdir(parents=True) or (t / "pred" / "a" / "mine.txt").write_text("x") and _predict(
+             t, _checkpoint(t), t / "h5"), ("pred/a", "not a ross predict output")),
 ]
 
 NEEDS_MONKEYPATCH = [Case("full disk while writing the HDF5 file", None, ("seq_a", "No space left"))]  # type: ignore[arg-type]
