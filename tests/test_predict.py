@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from h5_fixtures import write_sequence
 from PIL import Image
 from test_sensors_io import make_tiny_sequence
 from train_fixtures import compose_run, make_data, tiny_overrides
@@ -106,6 +107,13 @@ def test_outputs_per_sequence_overlays_gif_and_a_rerun_replaces_them(trained, tm
     doc = json.loads((folder / "predict.json").read_text())
     assert doc["scans"] == 6 and doc["poses"] == "file" and doc["kind"] == "h5"
     assert sum(doc["shares"].values()) == pytest.approx(1.0)
+
+
+def test_an_hdf5_file_on_another_grid_is_predicted_with_a_notice(trained, tmp_path: Path, capsys) -> None:
+    _, _, ckpt = trained
+    _predict(ckpt, write_sequence(tmp_path / "fine.h5", n=3, size_px=48, resolution_m=0.25), tmp_path / "out")
+    assert "on the file's grid, 48 px at 0.25 m; the model was trained on 64 px at 0.5 m" in capsys.readouterr().out
+    assert np.load(tmp_path / "out" / "fine" / "classes.npz")["classes"].shape == (3, 48, 48)
 
 
 def test_png_folders_and_a_bag_of_the_same_scans_give_the_same_maps(trained, tmp_path: Path, capsys) -> None:

@@ -125,7 +125,8 @@ def open_inputs(path: str | Path, workdir: Path, *, grid: tuple[int, float], png
     """Every sequence of the input at ``path``, checked and (PNG, bag) converted into ``workdir``.
 
     ``grid`` ``(size_px, resolution_m)`` is the Cartesian grid of converted scans; ``grid_given``
-    says it was asked for (an HDF5 input has its own grid: asking for another is an error).
+    says it was asked for (an HDF5 input has its own grid: asking for another is an error; one that
+    differs from ``grid``, then the model's, gets a notice).
     ``frames``: the model's scans per sample (a notice for ch3 without poses).
     """
     path = Path(path).expanduser()
@@ -136,7 +137,7 @@ def open_inputs(path: str | Path, workdir: Path, *, grid: tuple[int, float], png
             raise RossConfigError(f"grid.size_px / grid.resolution_m apply to PNG and bag inputs; {path} is HDF5, "
                                   "whose files have their own grid (drop the grid.* overrides)")
         files = [path] if path.is_file() else sorted(p for p in path.glob("*.h5") if not p.name.startswith("."))
-        return [InputSequence(p.stem, "h5", p, p, validate_sequence_file(p).num_scans, True) for p in files]
+        return [_hdf5_sequence(p, grid) for p in files]
     imager = RadarImager(*grid, motion_compensation=False)
     if kind == "png":
         seqs = [_convert_png_folder(folder, workdir, imager, png, report) for folder in _png_sequences(path)]
@@ -148,6 +149,16 @@ def open_inputs(path: str | Path, workdir: Path, *, grid: tuple[int, float], png
                                     f"no poses in a {s.kind} input: the model's {frames - 1} earlier scans are "
                                     "stacked unwarped (identity poses), where training warped them by odometry"))
     return seqs
+
+
+def _hdf5_sequence(path: Path, grid: tuple[int, float]) -> InputSequence:
+    """A training file as it is; a notice when its grid is not the model's (``grid``)."""
+    info = validate_sequence_file(path)
+    seq = InputSequence(path.stem, "h5", path, path, info.num_scans, True)
+    if (info.size_px, info.resolution_m) != grid:
+        seq.notices.append(Notice("read", info.num_scans, "radar scans", f"on the file's grid, {info.size_px} px at "
+                                  f"{info.resolution_m:g} m; the model was trained on {grid[0]} px at {grid[1]:g} m"))
+    return seq
 
 
 def _bags(path: Path) -> list[Path]:
