@@ -67,3 +67,19 @@ def test_export_errors_name_what_is_missing(tmp_path):
     from ross.cli import main
 
     assert main(["export", f"ckpt={tmp_path / 'nope.ckpt'}"]) == 2
+
+
+@pytest.mark.parametrize("model,input_name", [("polar_compact", "ch3")])
+@pytest.mark.parametrize("fmt", ["torchscript", "onnx"])
+def test_zoo_models_export_with_a_dynamic_batch(tmp_path, model, input_name, fmt):
+    """grid_sample and circular padding (polar)."""
+    from ross.analysis.model_zoo import model_node
+    from ross.utils.instantiate import instantiate
+
+    if fmt == "onnx":
+        pytest.importorskip("onnxruntime", reason="the `export` extra")
+    node = model_node(model, input_name, "cls3")
+    torch.manual_seed(0)
+    net = instantiate(node).eval()
+    out = export(net, tmp_path / f"net.{fmt}", fmt, in_channels=node["in_channels"], size_px=40)
+    assert check_export(net, out, fmt, in_channels=node["in_channels"], size_px=40) <= 1e-4
