@@ -68,7 +68,7 @@ def centroid(img: np.ndarray) -> tuple[float, float]:
 # ----------------------------------------------------------------------------- shapes
 
 
-@pytest.mark.parametrize("frames", [1, 3])
+@pytest.mark.parametrize("frames", [1, 3, 5])
 def test_sample_shapes_and_types(tmp_path: Path, frames: int) -> None:
     path = write_sequence(tmp_path, "seqA", n=5, size_px=SIZE)
     ds = make_ds(path, frames=frames)

@@ -69,10 +69,10 @@ def test_export_errors_name_what_is_missing(tmp_path):
     assert main(["export", f"ckpt={tmp_path / 'nope.ckpt'}"]) == 2
 
 
-@pytest.mark.parametrize("model,input_name", [("polar_compact", "ch3")])
+@pytest.mark.parametrize("model,input_name", [("polar_compact", "ch3"), ("temporal_convgru", "ch5")])
 @pytest.mark.parametrize("fmt", ["torchscript", "onnx"])
 def test_zoo_models_export_with_a_dynamic_batch(tmp_path, model, input_name, fmt):
-    """grid_sample and circular padding (polar)."""
+    """grid_sample and circular padding (polar), the unrolled GRU (temporal)."""
     from ross.analysis.model_zoo import model_node
     from ross.utils.instantiate import instantiate
 

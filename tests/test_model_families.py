@@ -1,5 +1,5 @@
 """What each radar-native model claims beyond the shapes of tests/test_models.py: the polar network's
-grid and its wrap-around in azimuth."""
+grid and its wrap-around in azimuth, the temporal network's shared weights and use of older scans."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 from ross.errors import RossConfigError
-from ross.models import PolarNet, deeplabv3_compact, polar_net
+from ross.models import PolarNet, deeplabv3_compact, polar_net, temporal_net
 from ross.models.polar import AzimuthCircularConv2d, cartesian_to_polar, max_range_px, polar_to_cartesian
 
 
@@ -102,3 +102,45 @@ def test_polar_net_errors() -> None:
         polar_net(in_channels=1, num_classes=2, coverage="disc")
     with pytest.raises(TypeError):
         polar_net(1, 2)  # keyword-only
+
+
+# ----------------------------------------------------------------------------- temporal
+
+
+def test_temporal_net_shares_its_weights_across_scans() -> None:
+    counts = {n: sum(p.numel() for p in temporal_net(in_channels=n, num_classes=3, width=8).parameters())
+              for n in (1, 3, 5)}
+    assert len(set(counts.values())) == 1, counts
+    torch.manual_seed(0)
+    net = temporal_net(in_channels=5, num_classes=3, width=8).eval()
+    with torch.no_grad():
+        for n in (1, 2, 5):
+            y = net(torch.randn(2, n, 24, 40))
+            assert y.shape == (2, 3, 24, 40) and torch.isfinite(y).all()
+
+
+def test_temporal_net_uses_older_scans_oldest_first() -> None:
+    torch.manual_seed(0)
+    net = temporal_net(in_channels=3, num_classes=2, width=8).eval()
+    x = torch.randn(1, 3, 32, 32)
+    seen: list[torch.Tensor] = []
+    hook = net.gru.register_forward_hook(lambda _m, args, _out: seen.append(args[0]))
+    with torch.no_grad():
+        y = net(x)
+        older = x.clone()
+        older[:, 2] = torch.randn(32, 32)  # scan t-2 only
+        y_older = net(older)
+    hook.remove()
+    # eval mode: BatchNorm's batch statistics (over all scans) do not carry scan t-2 into scan t; at
+    # initialisation the GRU path is weak (~1e-3 of the spread), ignoring t-2 would give exactly 0
+    assert (y_older - y).abs().max() > 1e-5 * (y.max() - y.min())
+    with torch.no_grad():  # the GRU's first step is scan t-2, its last scan t
+        torch.testing.assert_close(seen[0], net.encoder(x[:, 2:3])[2])
+        torch.testing.assert_close(seen[2], net.encoder(x[:, 0:1])[2])
+
+
+def test_temporal_net_errors() -> None:
+    with pytest.raises(RossConfigError, match="width=2"):
+        temporal_net(in_channels=3, num_classes=2, width=2)
+    with pytest.raises(RossConfigError, match="in_channels=0"):
+        temporal_net(in_channels=0, num_classes=2)

@@ -22,7 +22,7 @@ MODEL_CONFIGS = sorted(p.stem for p in (CONF_DIR / "model").glob("*.yaml"))
 
 
 def test_model_configs_exist() -> None:
-    assert {"deeplabv3", "fcn", "lraspp", "polar_compact"} <= set(MODEL_CONFIGS)
+    assert {"deeplabv3", "fcn", "lraspp", "polar_compact", "temporal_convgru"} <= set(MODEL_CONFIGS)
 
 
 def _net(model: str, input_cfg: str, classes_cfg: str, in_ch: int, k: int) -> nn.Module:

@@ -21,7 +21,8 @@ from ross.errors import RossConfigError
 from ross.models.segmentation import load_net_checkpoint
 
 
-def _conv_bn(c_in: int, c_out: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+def conv_bn(c_in: int, c_out: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+    """A 3x3 convolution (padding = dilation, no bias) and BatchNorm."""
     return nn.Sequential(nn.Conv2d(c_in, c_out, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
                          nn.BatchNorm2d(c_out))
 
@@ -31,8 +32,8 @@ class ResidualBlock(nn.Module):
 
     def __init__(self, c_in: int, c_out: int, *, stride: int = 1, dilation: int = 1) -> None:
         super().__init__()
-        self.conv1 = _conv_bn(c_in, c_out, stride=stride, dilation=1 if stride > 1 else dilation)
-        self.conv2 = _conv_bn(c_out, c_out, dilation=dilation)
+        self.conv1 = conv_bn(c_in, c_out, stride=stride, dilation=1 if stride > 1 else dilation)
+        self.conv2 = conv_bn(c_out, c_out, dilation=dilation)
         self.shortcut = (nn.Identity() if stride == 1 and c_in == c_out else
                          nn.Sequential(nn.Conv2d(c_in, c_out, 1, stride=stride, bias=False), nn.BatchNorm2d(c_out)))
 
@@ -57,7 +58,7 @@ class CompactDeepLabV3(nn.Module):
         super().__init__()
         downs = {2: 1, 4: 2, 8: 3}[output_stride]
         w = [width, 2 * width, 3 * width]
-        layers: list[nn.Module] = [nn.Sequential(_conv_bn(in_channels, w[0]), nn.ReLU(inplace=True))]
+        layers: list[nn.Module] = [nn.Sequential(conv_bn(in_channels, w[0]), nn.ReLU(inplace=True))]
         c = w[0]
         for i in range(downs):  # strided stages
             c_out = w[min(i, 1)]
@@ -68,7 +69,7 @@ class CompactDeepLabV3(nn.Module):
             c = w[2]
         self.backbone = nn.Sequential(*layers)
         self.aspp = ASPP(c, list(atrous_rates), out_channels=w[1])
-        self.classifier = nn.Sequential(_conv_bn(w[1], w[1]), nn.ReLU(inplace=True), nn.Dropout2d(dropout),
+        self.classifier = nn.Sequential(conv_bn(w[1], w[1]), nn.ReLU(inplace=True), nn.Dropout2d(dropout),
                                         nn.Conv2d(w[1], num_classes, 1))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
