@@ -14,6 +14,10 @@ class RossConfigError(RossError):
     """A configuration value is missing, unknown or inconsistent."""
 
 
+class RossMissingExtra(RossConfigError):
+    """The configuration needs an optional dependency (a pip extra) that is not installed."""
+
+
 class RossDataError(RossError):
     """A data file is missing, malformed, or disagrees with what was expected."""
 

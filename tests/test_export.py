@@ -69,16 +69,20 @@ def test_export_errors_name_what_is_missing(tmp_path):
     assert main(["export", f"ckpt={tmp_path / 'nope.ckpt'}"]) == 2
 
 
-@pytest.mark.parametrize("model,input_name", [("polar_compact", "ch3"), ("temporal_convgru", "ch5")])
+@pytest.mark.parametrize("model,input_name", [("polar_compact", "ch3"), ("temporal_convgru", "ch5"),
+                                              ("smp_unet_r18", "ch1"), ("smp_fpn_r18", "ch1"),
+                                              ("smp_deeplabv3plus_r18", "ch1")])
 @pytest.mark.parametrize("fmt", ["torchscript", "onnx"])
 def test_zoo_models_export_with_a_dynamic_batch(tmp_path, model, input_name, fmt):
-    """grid_sample and circular padding (polar), the unrolled GRU (temporal)."""
+    """grid_sample and circular padding (polar), the unrolled GRU (temporal), pad-and-crop (smp)."""
     from ross.analysis.model_zoo import model_node
     from ross.utils.instantiate import instantiate
 
     if fmt == "onnx":
         pytest.importorskip("onnxruntime", reason="the `export` extra")
     node = model_node(model, input_name, "cls3")
+    if node["_target_"] == "ross.models.smp_net":
+        pytest.importorskip("segmentation_models_pytorch", reason="needs the `smp` extra")
     torch.manual_seed(0)
     net = instantiate(node).eval()
     out = export(net, tmp_path / f"net.{fmt}", fmt, in_channels=node["in_channels"], size_px=40)

@@ -1,15 +1,21 @@
 """What each radar-native model claims beyond the shapes of tests/test_models.py: the polar network's
-grid and its wrap-around in azimuth, the temporal network's shared weights and use of older scans."""
+grid and its wrap-around in azimuth, the temporal network's shared weights and use of older scans,
+the smp wrapper's padding and its optional extra."""
 
 from __future__ import annotations
+
+import sys
 
 import pytest
 import torch
 from torch import nn
 
-from ross.errors import RossConfigError
-from ross.models import PolarNet, deeplabv3_compact, polar_net, temporal_net
+from ross.config import CONF_DIR
+from ross.errors import RossConfigError, RossMissingExtra
+from ross.models import PolarNet, deeplabv3_compact, polar_net, smp_net, temporal_net
 from ross.models.polar import AzimuthCircularConv2d, cartesian_to_polar, max_range_px, polar_to_cartesian
+
+SMP_CONFIGS = sorted(p.stem for p in (CONF_DIR / "model").glob("smp_*.yaml"))
 
 
 # ----------------------------------------------------------------------------- polar
@@ -144,3 +150,33 @@ def test_temporal_net_errors() -> None:
         temporal_net(in_channels=3, num_classes=2, width=2)
     with pytest.raises(RossConfigError, match="in_channels=0"):
         temporal_net(in_channels=0, num_classes=2)
+
+
+# ----------------------------------------------------------------------------- segmentation-models-pytorch
+
+
+@pytest.mark.parametrize("model", SMP_CONFIGS)
+@pytest.mark.parametrize("size", [(48, 80), (37, 61)])
+def test_smp_models_pad_and_crop_back_to_any_size(model: str, size) -> None:
+    pytest.importorskip("segmentation_models_pytorch", reason="needs the `smp` extra")
+    from omegaconf import OmegaConf
+
+    node = OmegaConf.load(CONF_DIR / "model" / f"{model}.yaml")
+    net = smp_net(arch=node.arch, encoder=node.encoder, in_channels=1, num_classes=3).eval()
+    with torch.no_grad():
+        y = net(torch.randn(1, 1, *size))
+    assert y.shape == (1, 3, *size) and torch.isfinite(y).all()
+
+
+def test_smp_net_without_the_extra_names_it(monkeypatch) -> None:
+    monkeypatch.setitem(sys.modules, "segmentation_models_pytorch", None)  # import fails as if absent
+    with pytest.raises(RossMissingExtra, match=r"pip install -e '\.\[smp\]'"):
+        smp_net(arch="unet", in_channels=1, num_classes=2)
+
+
+def test_smp_net_errors() -> None:
+    pytest.importorskip("segmentation_models_pytorch", reason="needs the `smp` extra")
+    with pytest.raises(RossConfigError, match="arch='nonet'"):
+        smp_net(arch="nonet", in_channels=1, num_classes=2)
+    with pytest.raises(RossConfigError, match="num_classes=0"):
+        smp_net(arch="unet", in_channels=1, num_classes=0)

@@ -77,3 +77,20 @@ def test_ross_bench_writes_the_table(tmp_path, capsys):
     assert [r["model"] for r in rows] == ["lraspp", "deeplabv3_compact"] and rows[0]["runs"] == "1"
     assert main(["bench", "models=[nope]"]) == 2
     assert "no conf/model/nope.yaml" in capsys.readouterr().err
+
+
+def test_ross_bench_skips_a_config_whose_extra_is_missing_unless_named(monkeypatch, capsys):
+    import sys
+
+    import ross.analysis.model_zoo as zoo
+    from ross.cli import main
+
+    monkeypatch.setitem(sys.modules, "segmentation_models_pytorch", None)  # as if the `smp` extra were absent
+    monkeypatch.setattr(zoo, "model_configs", lambda: ["lraspp", "smp_unet_r18"])
+    common = ["size_px=32", "repeats=1", "warmup=0", "batch=2", "runs=/nonexistent"]
+    assert main(["bench", *common]) == 0
+    out = capsys.readouterr()
+    assert "smp_unet_r18 skipped" in out.err and "pip install -e '.[smp]'" in out.err
+    assert "| lraspp |" in out.out and "| smp_unet_r18 |" not in out.out
+    assert main(["bench", "models=[smp_unet_r18]", *common]) == 2
+    assert "needs the `smp` extra" in capsys.readouterr().err

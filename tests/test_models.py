@@ -19,15 +19,21 @@ from ross.models import (SegmentationNet, adapt_first_conv, deeplabv3, deeplabv3
                          lraspp)
 
 MODEL_CONFIGS = sorted(p.stem for p in (CONF_DIR / "model").glob("*.yaml"))
+#: builders that need an optional extra: (the module it imports, the skip reason when it is absent)
+OPTIONAL_EXTRAS = {"ross.models.smp_net": ("segmentation_models_pytorch", "needs the `smp` extra")}
 
 
 def test_model_configs_exist() -> None:
-    assert {"deeplabv3", "fcn", "lraspp", "polar_compact", "temporal_convgru"} <= set(MODEL_CONFIGS)
+    assert {"deeplabv3", "fcn", "lraspp", "polar_compact", "temporal_convgru", "smp_unet_r18", "smp_fpn_r18",
+            "smp_deeplabv3plus_r18"} <= set(MODEL_CONFIGS)
 
 
 def _net(model: str, input_cfg: str, classes_cfg: str, in_ch: int, k: int) -> nn.Module:
     cfg = compose("train", [f"model={model}", f"input={input_cfg}", f"classes={classes_cfg}", "data.root=unused"])
     assert cfg.model.in_channels == in_ch and cfg.model.num_classes == k
+    if cfg.model._target_ in OPTIONAL_EXTRAS:
+        module, reason = OPTIONAL_EXTRAS[cfg.model._target_]
+        pytest.importorskip(module, reason=reason)
     return instantiate(cfg.model)
 
 

@@ -5,7 +5,8 @@
 
 Prints one Markdown row per radar model config: parameters, GFLOPs, CPU (or GPU) latency at batch 1,
 throughput at batch 8, peak memory, and the mean ± std mIoU of the trained runs found under ``runs``
-with the same input and class set; ``out`` also gets ``zoo.md`` and ``zoo.csv``.
+with the same input and class set; ``out`` also gets ``zoo.md`` and ``zoo.csv``. Without ``models``,
+a config whose optional extra is not installed (smp_*: the ``smp`` extra) is skipped, and said so.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import sys
 from pathlib import Path
 
 from ross.config import compose_command
-from ross.errors import RossConfigError
+from ross.errors import RossConfigError, RossMissingExtra
 
 USAGE = "ross bench [models=[a,b]] [input=ch1] [classes=cls3] [size_px=128] [device=cpu] [runs=DIR] [out=DIR]"
 
@@ -38,7 +39,14 @@ def main(argv: list[str] | None = None) -> int:
     costs = []
     for name in names:
         node = model_node(name, str(cfg.input), str(cfg.classes))
-        costs.append(measure_cost(instantiate(node), name, in_channels=int(node["in_channels"]),
+        try:
+            net = instantiate(node)
+        except RossMissingExtra as e:
+            if cfg.models:
+                raise
+            print(f"ross bench: {name} skipped: {e}", file=sys.stderr)
+            continue
+        costs.append(measure_cost(net, name, in_channels=int(node["in_channels"]),
                                   size_px=int(cfg.size_px), device=str(cfg.device), threads=int(cfg.threads),
                                   warmup=int(cfg.warmup), repeats=int(cfg.repeats), batch=int(cfg.batch)))
         print(f"ross bench: {name}: {costs[-1].latency_ms:.1f} ms at batch 1", file=sys.stderr)
@@ -46,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     quality = run_quality(runs, names) if runs.is_dir() else []
     rows = zoo_rows(costs, quality, str(cfg.input), str(cfg.classes))
     table = markdown_table(rows)
-    print(f"{len(names)} models at {cfg.size_px} px, {cfg.device}, {cfg.threads} thread(s); runs from {runs}\n")
+    print(f"{len(costs)} models at {cfg.size_px} px, {cfg.device}, {cfg.threads} thread(s); runs from {runs}\n")
     print(table)
     if cfg.out:
         out = Path(str(cfg.out))
