@@ -105,9 +105,7 @@ class AzimuthCircularConv2d(nn.Conv2d):
         pad_azimuth, pad_range = self.padding  # type: ignore[misc]
         if pad_azimuth:
             x = F.pad(x, (0, 0, pad_azimuth, pad_azimuth), mode="circular")
-        if pad_range:
-            x = F.pad(x, (pad_range, pad_range, 0, 0))
-        return F.conv2d(x, weight, bias, self.stride, 0, self.dilation, self.groups)
+        return F.conv2d(x, weight, bias, self.stride, (0, pad_range), self.dilation, self.groups)
 
 
 def wrap_azimuth(module: nn.Module) -> nn.Module:
