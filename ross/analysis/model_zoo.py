@@ -22,6 +22,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -40,11 +41,17 @@ def model_configs() -> list[str]:
 
 
 def model_node(model: str, input_name: str, classes: str) -> dict[str, Any]:
-    """The resolved ``model`` node of ``train.py model=<model> input=<input> classes=<classes>``."""
+    """The resolved ``model`` node of ``train.py model=<model> input=<input> classes=<classes>``
+    (a fresh copy; each composition is done once per process)."""
     if model not in model_configs():
         raise RossConfigError(f"model {model!r}: no conf/model/{model}.yaml; models: {', '.join(model_configs())}")
+    return json.loads(_model_node_json(model, input_name, classes))
+
+
+@lru_cache(maxsize=256)
+def _model_node_json(model: str, input_name: str, classes: str) -> str:
     cfg = compose("train", [f"model={model}", f"input={input_name}", f"classes={classes}", "data.root=unused"])
-    return OmegaConf.to_container(cfg.model, resolve=True)  # type: ignore[return-value]
+    return json.dumps(OmegaConf.to_container(cfg.model, resolve=True))
 
 
 @dataclass
