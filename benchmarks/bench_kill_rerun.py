@@ -138,6 +138,15 @@ def main(argv: list[str] | None = None) -> int:
     return report(kill_and_rerun(args.moments, args.seed, args.work))
 
 
+def prepare_stage(data_dir: Path) -> str:
+    """Where a killed training was in its ``prepare_data()``, from what it left: ``before`` (no data
+    folder yet), ``sim`` (the twin being generated), ``labels`` (labels being generated), ``after``."""
+    twin = data_dir / "twin" / "quick"
+    if (twin / "h5" / "labels_report.json").is_file():
+        return "after"
+    return "labels" if (twin / "h5").exists() else "sim" if (twin / "raw").exists() else "before"
+
+
 def cases(ref_twin: Path) -> dict[str, tuple]:
     """``name -> (command for an output folder, the folder of it to compare)``."""
     return {
@@ -166,9 +175,10 @@ def kill_and_rerun(moments: int, seed: int = 0, work: Path | None = None) -> dic
             delay = rng.uniform(0.0, limit[name])
             finished = kill_after(make(out), delay)
             left = len(temporaries(out)) if out.exists() else 0
+            stage = prepare_stage(data(out)) if name == "train" else None
             run(make(out))
             results["kills"].append({"command": name, "delay_s": round(delay, 2), "finished_first": finished is not None,
-                                     "temporaries_after_kill": left})
+                                     "temporaries_after_kill": left, "stage": stage})
             results["problems"] += compare(f"{name} killed at {delay:.2f} s", data(out), want[name])
             shutil.rmtree(out)
     for name, (make, data) in cases(ref_twin).items():
@@ -197,6 +207,9 @@ def report(results: dict) -> int:
               f"{sum(k['temporaries_after_kill'] > 0 for k in cut)} of them left temporary files, removed by the rerun); "
               f"two at once: exit {results[f'{name}_twice']['exit_codes']}, runs that waited for the other's lock: "
               f"{results[f'{name}_twice']['waited']}")
+    stages = [k["stage"] for k in kills if k["command"] == "train"]
+    print("train kills by where prepare_data() was: " + ", ".join(f"{s} {stages.count(s)}"
+                                                                   for s in ("before", "sim", "labels", "after")))
     print("kill moments (s):", ", ".join(f"{k['command']} {k['delay_s']}" for k in kills))
     for p in results["problems"]:
         print("PROBLEM:", p)
