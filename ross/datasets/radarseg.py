@@ -1,10 +1,19 @@
 """RadarSegDataset: samples of the HDF5 training dataset (DESIGN §4) for radar segmentation.
 
-A sample is ``{"image": float32 (C, H, W), "mask": int64 (H, W), "sequence": str, "index": int}``:
+A sample (``transform_on="cpu"``, the default) is ``{"image": float32 (C, H, W), "mask": int64
+(H, W), "sequence": str, "index": int}``:
 ``C = frames`` channels ordered ``[t, t-1, ...]``, each previous scan warped into scan ``t``'s
 grid by the planar (x, y, yaw) part of ``T_cur_prev = inv(T_world_radar[t]) @ T_world_radar[t-k]``;
 ``mask`` holds training ids (``remap[label]``) and 255 where the pixel is not ``valid``, where
 the class is ignored, and where augmentation brought in area from outside the grid.
+
+With ``transform_on="device"`` a sample is raw instead, ``{"raw": uint16 (C, H, W) power,
+"mask": uint8 (H, W) (remapped, 255 where not valid, not warped), "warp": float32 (C, 2, 3),
+"sequence", "index"}``: the same scans and the same per-channel pixel warps
+(:func:`~ross.datasets.transforms.channel_warps`, the same augmentation draw), 1.75 MB instead of
+3.25 MB at 3x512x512 through a DataLoader worker's shared memory and none of the resampling work;
+:meth:`RadarSegDataset.device_transform` (:class:`~ross.datasets.device_transform.DeviceTransform`)
+completes a collated batch of them, on whatever device it is, into the CPU path's batch.
 
 First scans of a sequence (``first_frames``), where ``t - k < 0``:
 
@@ -37,13 +46,21 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset
 
+from ross.datasets.device_transform import DeviceTransform
 from ross.datasets.h5format import SequenceInfo, validate_sequence_file
-from ross.datasets.transforms import BevAugment, Normalization, is_identity, pixel_warp, planar
+from ross.datasets.transforms import (
+    BevAugment,
+    Normalization,
+    channel_warps,
+    label_mask,
+    normalize_and_warp,
+    warp_label,
+)
 from ross.errors import RossConfigError, RossDataError
-from ross.geometry import invert
 from ross.taxonomy import IGNORE_INDEX, check_rellis_ids
 
 FIRST_FRAMES = ("replicate", "zeros", "skip")
+TRANSFORM_ON = ("cpu", "device")
 _CHUNK_SCANS = 32
 _LABEL_CHECKED: dict[tuple[str, int, int], None] = {}
 
@@ -106,7 +123,9 @@ class RadarSegDataset(Dataset):
             (computed on the training split by the data module).
         first_frames: ``replicate``, ``zeros`` or ``skip`` (see the module docstring).
         mask_dtype: ``torch.int64`` (the contract) or ``torch.uint8`` (2.6x fewer bytes per sample
-            through DataLoader workers' shared memory; the consumer then calls ``.long()``).
+            through DataLoader workers' shared memory; the consumer then calls ``.long()``). In
+            ``transform_on="device"`` samples the mask is uint8; the device transform returns this dtype.
+        transform_on: ``cpu`` (finished samples) or ``device`` (raw samples, see the module docstring).
     """
 
     def __init__(
@@ -120,6 +139,7 @@ class RadarSegDataset(Dataset):
         stats: Mapping[str, float] | None = None,
         first_frames: str = "replicate",
         mask_dtype: torch.dtype = torch.int64,
+        transform_on: str = "cpu",
     ) -> None:
         if int(frames) < 1 or int(frames) != frames:
             raise RossConfigError(f"input.frames={frames!r}; expected a positive integer (1 = ch1, 3 = ch3)")
@@ -138,8 +158,11 @@ class RadarSegDataset(Dataset):
             raise RossConfigError("RadarSegDataset needs at least one sequence file")
         if mask_dtype not in (torch.int64, torch.uint8):
             raise RossConfigError(f"mask_dtype={mask_dtype!r}; expected torch.int64 or torch.uint8")
+        if transform_on not in TRANSFORM_ON:
+            raise RossConfigError(f"data.transform_on={transform_on!r}; expected one of {TRANSFORM_ON}")
 
         self.mask_dtype = mask_dtype
+        self.transform_on = transform_on
         self.frames = int(frames)
         self.first_frames = first_frames
         self.remap = remap.astype(np.uint8)
@@ -230,59 +253,50 @@ class RadarSegDataset(Dataset):
             out.append(s)
         return out
 
+    def augmentation(self, augment_seed: Any = None) -> np.ndarray:
+        """3x3 ``S_cur_aug`` of one sample: from ``augment_seed`` when given, else this process's generator."""
+        if self.augment is None:
+            return np.eye(3)
+        rng = self.rng() if augment_seed is None else np.random.default_rng(augment_seed)
+        return self.augment.sample(rng)
+
+    def device_transform(self) -> DeviceTransform:
+        """The batched transform that completes this dataset's ``transform_on="device"`` samples."""
+        return DeviceTransform(self.lut, mask_dtype=self.mask_dtype)
+
     def __getitem__(self, item: int | tuple[int, Any]) -> dict[str, Any]:
         i, augment_seed = item if isinstance(item, tuple) else (item, None)
         if not -len(self) <= i < len(self):
             raise IndexError(f"sample {i} out of range for {len(self)} samples")
         fi, t = int(self._file_idx[i]), int(self._scan_idx[i])
         radar, label, valid = self._datasets(fi)
-        size = self.size_px
-        if self.augment is None:
-            S = np.eye(3)
-        else:
-            rng = self.rng() if augment_seed is None else np.random.default_rng(augment_seed)
-            S = self.augment.sample(rng)
-
         sources = self.source_scans(t)
+        warps = channel_warps(self.poses[fi], t, sources, self.augmentation(augment_seed), self.size_px,
+                              self.resolution_m)
         lo = min(s for s in sources if s is not None)
         block = radar[lo : t + 1]  # (t + 1 - lo, H, W) uint16: one read for all channels
-        poses = self.poses[fi]
-        image = np.empty((self.frames, size, size), dtype=np.float32)
-        for k, s in enumerate(sources):
-            if s is None:
-                image[k].fill(self.fill)
-                continue
-            if s == t:
-                src_from_dst = S
-            else:
-                T_cur_prev = planar(invert(poses[t]) @ poses[s])
-                src_from_dst = invert(T_cur_prev) @ S
-            M = pixel_warp(src_from_dst, size, self.resolution_m)
-            raw = block[s - lo]
-            if is_identity(M):
-                np.take(self.lut, raw, out=image[k], mode="clip")
-            else:
-                cv2.warpAffine(
-                    np.take(self.lut, raw, mode="clip"), M, (size, size), dst=image[k],
-                    flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                    borderMode=cv2.BORDER_CONSTANT, borderValue=self.fill,
-                )
+        channels = [None if s is None else block[s - lo] for s in sources]
+        mask = label_mask(label[t], valid[t], self.remap)
+        sample: dict[str, Any] = {"sequence": self.infos[fi].sequence, "index": t}
+        if self.transform_on == "device":
+            sample.update(raw=torch.from_numpy(stack_channels(channels, self.size_px)), mask=torch.from_numpy(mask),
+                          warp=torch.from_numpy(warps.astype(np.float32)))
+            return sample
+        image = np.empty((self.frames, self.size_px, self.size_px), dtype=np.float32)
+        normalize_and_warp(channels, warps, self.lut, out=image)
+        mask = warp_label(mask, warps[0])  # channel 0 is scan t: its warp is the augmentation alone
+        sample.update(image=torch.from_numpy(image),
+                      mask=torch.from_numpy(mask.astype(np.int64) if self.mask_dtype == torch.int64 else mask))
+        return sample
 
-        # remap through a uint8 LUT; invalid pixels -> 255 (the largest value, so a max sets them)
-        invalid = cv2.compare(valid[t].view(np.uint8), 0, cv2.CMP_EQ)
-        mask = cv2.max(cv2.LUT(label[t], self.remap), invalid)
-        M = pixel_warp(S, size, self.resolution_m)
-        if not is_identity(M):
-            mask = cv2.warpAffine(
-                mask, M, (size, size), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
-                borderMode=cv2.BORDER_CONSTANT, borderValue=IGNORE_INDEX,
-            )
-        return {
-            "image": torch.from_numpy(image),
-            "mask": torch.from_numpy(mask.astype(np.int64) if self.mask_dtype == torch.int64 else mask),
-            "sequence": self.infos[fi].sequence,
-            "index": t,
-        }
+
+def stack_channels(channels: Sequence[np.ndarray | None], size_px: int) -> np.ndarray:
+    """``(C, H, W) uint16`` power of a sample's channels, zero power where a channel is None."""
+    out = np.zeros((len(channels), size_px, size_px), dtype=np.uint16)
+    for k, raw in enumerate(channels):
+        if raw is not None:
+            out[k] = raw
+    return out
 
 
 # ----------------------------------------------------------------------------- split statistics

@@ -12,19 +12,24 @@ Geometry (DESIGN §3 grid): a pixel ``(col u, row v)`` has radar-frame centre
 ``x = (c - v) * res``, ``y = (c - u) * res``. Every warp here is written as a 3x3 matrix
 acting on homogeneous metric points ``(x, y, 1)`` and turned into one ``cv2.warpAffine``
 matrix in pixels by :func:`pixel_warp`, so a pose alignment and an augmentation compose
-into a single resampling per channel.
+into a single resampling per channel. :func:`channel_warps` is that composition for a whole
+sample; the CPU path applies it here (:func:`normalize_and_warp`, :func:`warp_label`), the device
+path in :mod:`ross.datasets.device_transform`, from the same matrices.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
 
 from ross.errors import RossConfigError
+from ross.geometry import invert
+from ross.taxonomy import IGNORE_INDEX
 
 NORMALIZATIONS = ("linear", "log", "standardize")
 BASES = ("linear", "log")
@@ -161,11 +166,77 @@ def pixel_warp(src_from_dst: np.ndarray, size_px: int, resolution_m: float) -> n
 
 
 _IDENTITY_2x3 = np.eye(3)[:2]
+#: a pixel warp closer than this to the identity (in pixels and matrix entries) is not applied
+IDENTITY_ATOL = 1e-9
 
 
-def is_identity(M: np.ndarray, atol: float = 1e-9) -> bool:
+def is_identity(M: np.ndarray, atol: float = IDENTITY_ATOL) -> bool:
     """True if the 2x3 pixel warp leaves every pixel where it is."""
     return bool(np.abs(M - _IDENTITY_2x3).max() <= atol)
+
+
+def channel_warps(
+    poses: np.ndarray, t: int, sources: Sequence[int | None], S: np.ndarray, size_px: int, resolution_m: float,
+) -> np.ndarray:
+    """``(C, 2, 3)`` float64 pixel warps (:func:`pixel_warp`) of a sample's channels.
+
+    Channel ``k`` resamples scan ``sources[k]`` into the augmented grid of scan ``t``:
+    ``src_from_dst = T_src_cur @ S_cur_aug`` with ``T_src_cur`` the inverse of the planar part of
+    ``inv(T_world_radar[t]) @ T_world_radar[src]`` (``poses (N, 4, 4)``). A channel of scan ``t``
+    itself (always channel 0) is the augmentation ``S`` alone, which the label shares; a zero-filled
+    channel (``None``) gets the identity.
+    """
+    warps = np.empty((len(sources), 2, 3))
+    for k, s in enumerate(sources):
+        if s is None:
+            warps[k] = _IDENTITY_2x3
+            continue
+        src_from_dst = S if s == t else invert(planar(invert(poses[t]) @ poses[s])) @ S
+        warps[k] = pixel_warp(src_from_dst, size_px, resolution_m)
+    return warps
+
+
+# ----------------------------------------------------------------------------- CPU resampling
+
+
+def normalize_and_warp(
+    channels: Sequence[np.ndarray | None], warps: np.ndarray, lut: np.ndarray, out: np.ndarray,
+) -> np.ndarray:
+    """Write each channel's normalised, warped image into ``out (C, H, W) float32``.
+
+    ``channels[k]``: the ``(H, W) uint16`` power of channel ``k``, or None for "no return" (filled
+    with ``lut[0]``); ``warps (C, 2, 3)``: :func:`channel_warps`. The normalisation (``lut
+    (65536,) float32``) comes first, then one bilinear ``cv2.warpAffine`` per channel (none where
+    the warp is the identity), with ``lut[0]`` brought in from outside the source grid.
+    """
+    fill = float(lut[0])
+    size = out.shape[-1]
+    for k, raw in enumerate(channels):
+        if raw is None:
+            out[k].fill(fill)
+        elif is_identity(warps[k]):
+            np.take(lut, raw, out=out[k], mode="clip")
+        else:
+            cv2.warpAffine(
+                np.take(lut, raw, mode="clip"), warps[k], (size, size), dst=out[k],
+                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT, borderValue=fill,
+            )
+    return out
+
+
+def label_mask(label: np.ndarray, valid: np.ndarray, remap: np.ndarray) -> np.ndarray:
+    """``(H, W) uint8`` training ids ``remap[label]``, 255 where ``valid`` is False (not yet warped)."""
+    invalid = cv2.compare(valid.view(np.uint8), 0, cv2.CMP_EQ)  # 255 = the largest value: a max sets it
+    return cv2.max(cv2.LUT(label, remap), invalid)
+
+
+def warp_label(mask: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``mask (H, W) uint8`` resampled by the pixel warp ``M (2, 3)``: nearest, 255 from outside the grid."""
+    if is_identity(M):
+        return mask
+    size = mask.shape[-1]
+    return cv2.warpAffine(mask, M, (size, size), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=IGNORE_INDEX)
 
 
 # ----------------------------------------------------------------------------- augmentation
