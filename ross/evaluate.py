@@ -79,8 +79,8 @@ def evaluate(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     task.test_prefix = split
     loggers = instantiate_dict(cfg.get("logger"))
     trainer = instantiate(cfg.trainer, logger=loggers or False, callbacks=[])
-    datamodule.prepare_data()
-    trainer.test(task, dataloaders=datamodule.dataloader(split, shuffle=False))
+    datamodule.test_split = split  # through the data module, whose on_after_batch_transfer finishes raw batches
+    trainer.test(task, datamodule=datamodule)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     out_dir = Path(cfg.paths.output_dir)
     if trainer.is_global_zero:

@@ -10,6 +10,10 @@ splits:
 batch_size: 8
 num_workers: 0
 pin_memory: false
+# Where samples are normalised, pose-warped and augmented: cpu (loader workers, cv2) | device (workers
+# hand over raw uint16 scans + warps; the data module's on_after_batch_transfer finishes the batch on
+# the model's device) | auto (device on an accelerator, cpu on the CPU). benchmarks/README.md "Loader throughput".
+transform_on: auto
 seed: ${oc.select:seed,0}
 input: ${input}
 classes: ${classes}

@@ -6,6 +6,14 @@ to lists of names; a null entry (or ``splits: null``) is read from ``<root>/spli
 exists. ``setup()`` builds the datasets, and, for ``input.normalization.kind: standardize``
 without given statistics, computes mean/std on (a bounded, evenly spaced sample of) the
 training split and passes them to every split.
+
+``transform_on`` says where a sample is normalised, pose-warped and augmented: ``cpu`` (in the
+dataset, by a loader worker), ``device`` (the workers hand over raw uint16 scans, uint8 masks and
+the per-channel warps; :meth:`RadarSegDataModule.on_after_batch_transfer` finishes the batch on
+the model's device, :mod:`ross.datasets.device_transform`), or ``auto`` (the default: ``device``
+when the trainer's device is an accelerator, ``cpu`` when it is the CPU, where the batched
+transform costs more than the workers' cv2 path; benchmarks/README.md "Loader throughput").
+Either way the step sees ``{"image": float32 (B, C, H, W), "mask": uint8 (B, H, W), ...}``.
 """
 
 from __future__ import annotations
@@ -20,7 +28,8 @@ import torch
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch.utils.data import DataLoader
 
-from ross.datasets.radarseg import RadarSegDataset, class_pixel_counts, power_histogram
+from ross.datasets.device_transform import DeviceTransform, is_raw_batch
+from ross.datasets.radarseg import TRANSFORM_ON, RadarSegDataset, class_pixel_counts, power_histogram
 from ross.datasets.resumable import EpochSampler
 from ross.datasets.transforms import BevAugment, Normalization, histogram_stats
 from ross.errors import RossConfigError, RossDataError
@@ -56,6 +65,7 @@ class RadarSegDataModule(L.LightningDataModule):
             ``ross.datasets.labelgen.ensure_dataset`` in :meth:`prepare_data`.
         seed: seeds the training loader's shuffling and its workers' augmentation.
         stats_scans: at most this many evenly spaced training scans for standardisation stats.
+        transform_on: ``auto``, ``cpu`` or ``device`` (see the module docstring).
     """
 
     def __init__(
@@ -72,6 +82,7 @@ class RadarSegDataModule(L.LightningDataModule):
         generate: Mapping[str, Any] | None = None,
         seed: int = 0,
         stats_scans: int = 256,
+        transform_on: str = "auto",
     ) -> None:
         super().__init__()
         if root is None or str(root) in ("", "???"):
@@ -104,7 +115,13 @@ class RadarSegDataModule(L.LightningDataModule):
         self.num_workers = int(num_workers)
         self.pin_memory = bool(pin_memory)
         self.seed = int(seed)
+        if transform_on not in ("auto", *TRANSFORM_ON):
+            raise RossConfigError(f"data.transform_on={transform_on!r}; expected one of {('auto', *TRANSFORM_ON)}")
+        self.transform_on = str(transform_on)
+        #: the split the test loop runs on (eval.py sets it to the split it evaluates)
+        self.test_split = "test"
         self.datasets: dict[str, RadarSegDataset] = {}
+        self._device_transform: DeviceTransform | None = None
         self._resume: tuple[int, int] | None = None  # (epoch, batches done) from a checkpoint
         self.normalization_stats: dict[str, float] | None = (
             None if self.normalization.needs_stats or self.normalization.kind != "standardize"
@@ -196,7 +213,8 @@ class RadarSegDataModule(L.LightningDataModule):
 
     def setup(self, stage: str | None = None) -> None:
         """Build the datasets of ``stage`` (fit: train + val; validate: val; test/predict: test; None: all)."""
-        wanted = {"fit": ("train", "val"), "validate": ("val",), "test": ("test",), "predict": ("test",)}.get(
+        test = (self.test_split,)
+        wanted = {"fit": ("train", "val"), "validate": ("val",), "test": test, "predict": test}.get(
             stage or "", SPLITS
         )
         for split in wanted:
@@ -213,24 +231,50 @@ class RadarSegDataModule(L.LightningDataModule):
             self.normalization_stats = {"mean": mean, "std": std}
         return self.normalization_stats
 
+    def resolved_transform_on(self) -> str:
+        """``cpu`` or ``device``: ``transform_on``, with ``auto`` decided by the attached trainer's device
+        (``cpu`` without a trainer)."""
+        if self.transform_on != "auto":
+            return self.transform_on
+        trainer = getattr(self, "trainer", None)
+        device = trainer.strategy.root_device if trainer is not None else torch.device("cpu")
+        return "cpu" if device.type == "cpu" else "device"
+
     def build_dataset(self, split: str) -> RadarSegDataset:
-        """A :class:`RadarSegDataset` for ``split`` (augmented only for ``train``).
+        """A :class:`RadarSegDataset` for ``split`` (augmented only for ``train``), in
+        :meth:`resolved_transform_on`'s mode.
 
         Its masks travel as uint8 (training ids, 255 = ignore): 8x fewer mask bytes through the
         workers' shared memory; the task casts them to int64.
         """
         self._check_files()
-        stats = self.standardization_stats() if self.normalization.kind == "standardize" else None
         return RadarSegDataset(
             self.split_files(split),
             frames=self.frames,
             remap=self.remap,
-            normalization=self.normalization,
+            normalization=self.input_normalization(),
             augment=self.augment if split == "train" else None,
-            stats=stats,
             first_frames=self.first_frames,
             mask_dtype=torch.uint8,
+            transform_on=self.resolved_transform_on(),
         )
+
+    def input_normalization(self) -> Normalization:
+        """The normalisation of every split, with the training split's statistics for ``standardize``."""
+        if self.normalization.kind != "standardize":
+            return self.normalization
+        stats = self.standardization_stats()
+        return self.normalization.with_stats(stats["mean"], stats["std"])
+
+    def device_transform(self) -> DeviceTransform:
+        """The batched transform that finishes ``transform_on=device`` batches (every split's)."""
+        if self._device_transform is None:
+            self._device_transform = DeviceTransform(self.input_normalization().lut(), mask_dtype=torch.uint8)
+        return self._device_transform
+
+    def on_after_batch_transfer(self, batch: Any, dataloader_idx: int) -> Any:
+        """Finish a raw (``transform_on=device``) batch on the device it was moved to; others pass."""
+        return self.device_transform()(batch) if is_raw_batch(batch) else batch
 
     def class_frequencies(self, split: str = "train") -> np.ndarray:
         """``(num_classes,) float64`` share of valid, non-ignored pixels per training class in ``split``."""
@@ -291,5 +335,5 @@ class RadarSegDataModule(L.LightningDataModule):
         return self.dataloader("val")
 
     def test_dataloader(self) -> DataLoader:
-        return self.dataloader("test")
+        return self.dataloader(self.test_split, shuffle=False)
 

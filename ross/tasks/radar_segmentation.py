@@ -160,6 +160,12 @@ class RadarSegTask(L.LightningModule):
     def _run_net(self, batch: Mapping[str, Any]) -> tuple[Any, torch.Tensor, int]:
         """The net's output on ``batch``, its int64 labels and the batch size the loss is logged with
         (the hook a task on other inputs overrides, e.g. the LIDAR task's point clouds)."""
+        if "image" not in batch and "raw" in batch:
+            raise RossConfigError(
+                "a raw batch (data.transform_on=device) reached the task untransformed: give the trainer the data "
+                "module (trainer.fit/validate/test(task, datamodule=dm)), whose on_after_batch_transfer finishes it, "
+                "or set data.transform_on=cpu"
+            )
         mask = batch["mask"].long()  # the data module's loaders carry masks as uint8
         return self.net(batch["image"]), mask, mask.shape[0]
 
