@@ -60,6 +60,22 @@ def test_eval_writes_results(trained: tuple[Path, Path, Path], tmp_path: Path) -
     assert train_doc["checkpoint"] == str(ckpt) and train_doc["confusion_matrix"] == doc["confusion_matrix"]
 
 
+def test_eval_with_the_device_transform_equals_the_cpu_path(trained: tuple[Path, Path, Path], tmp_path: Path) -> None:
+    """eval.py runs the split through the data module (its on_after_batch_transfer finishes raw batches);
+    without augmentation a ch1 batch is not resampled, so both modes give the same matrix."""
+    data, _, ckpt = trained
+    docs, split = [], "val"
+    for mode in ("cpu", "device"):
+        cfg = compose_run("eval", tmp_path / mode, [f"data.root={data}", f"ckpt_path={ckpt}", f"split={split}",
+                                                    f"data.transform_on={mode}", *EVAL_OVERRIDES])
+        _, objects = evaluate(cfg)
+        assert objects["datamodule"].datasets[split].transform_on == mode
+        docs.append(json.loads((tmp_path / mode / "results.json").read_text()))
+    assert docs[0]["split"] == docs[1]["split"] == split
+    assert docs[0]["confusion_matrix"] == docs[1]["confusion_matrix"]
+    assert np.sum(docs[0]["confusion_matrix"]) == labelled_pixels(data, "seq02", "cls3")
+
+
 def test_checkpoint_with_other_classes_is_refused(trained: tuple[Path, Path, Path], tmp_path: Path) -> None:
     data, _, ckpt = trained
     cfg = compose_run("eval", tmp_path, [f"data.root={data}", f"ckpt_path={ckpt}", "experiment=ch1cls2_1",

@@ -253,3 +253,21 @@ def test_the_gpu_trainer_trains_and_evaluates_like_the_cpu_one(data_root: Path, 
     assert json.loads((tmp_path / "gpu" / "results.json").read_text())["miou"] == pytest.approx(m_gpu["val/mIoU"])
     _, m_cpu, _ = train(compose_run("train", tmp_path / "cpu", tiny_overrides(data_root)))
     assert m_gpu["val/loss"] == pytest.approx(m_cpu["val/loss"], rel=0.05)
+
+
+def test_the_device_transform_trains_and_validates_like_the_cpu_path(data_root: Path, tmp_path: Path) -> None:
+    """``data.transform_on=device`` (its hook runs on the model's device, here the CPU) trains ch3 with
+    augmentation to the weights and validation results of ``transform_on=cpu``, within the
+    interpolation tolerance of the two resamplers (tests/test_device_transform.py)."""
+    runs = {mode: _run(data_root, tmp_path / mode, ["experiment=ch3cls3", "seed=3", f"data.transform_on={mode}"],
+                       steps=3) for mode in ("cpu", "device")}
+    (_, m_cpu, o_cpu), (_, m_dev, o_dev) = runs["cpu"], runs["device"]
+    assert o_dev["datamodule"].datasets["train"].transform_on == "device"
+    assert o_cpu["datamodule"].datasets["train"].transform_on == "cpu"
+    a, b = o_cpu["task"].state_dict(), o_dev["task"].state_dict()
+    worst = max((a[k].float() - b[k].float()).abs().max().item() for k in a if a[k].is_floating_point())
+    assert worst < 1e-3, worst
+    assert m_dev["val/loss"] == pytest.approx(m_cpu["val/loss"], rel=1e-3)
+    cm_cpu, cm_dev = (np.array(json.loads((tmp_path / m / "results.json").read_text())["confusion_matrix"])
+                      for m in ("cpu", "device"))
+    assert cm_cpu.sum() == cm_dev.sum() and np.abs(cm_cpu - cm_dev).sum() <= 1e-3 * cm_cpu.sum()
