@@ -203,6 +203,13 @@ def test_grid_theta_of_pixel_warps() -> None:
     assert identity_warps(torch.stack([eye, shift])).tolist() == [True, False]
 
 
+def test_normalize_indexes_the_whole_uint16_range() -> None:
+    lut = np.random.default_rng(0).random(65536, dtype=np.float32)
+    power = np.array([0, 1, 32767, 32768, 40000, 65535], dtype=np.uint16)
+    got = DeviceTransform(lut).normalize(torch.from_numpy(power))
+    assert np.array_equal(got.numpy(), lut[power])
+
+
 def test_device_transform_pickles_without_its_device_tables() -> None:
     t = DeviceTransform(np.linspace(0, 1, 65536, dtype=np.float32))
     t.lut_on(torch.device("cpu"))

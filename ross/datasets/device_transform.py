@@ -122,7 +122,9 @@ class DeviceTransform:
     def normalize(self, raw: torch.Tensor) -> torch.Tensor:
         """``raw (...) uint16`` power -> float32 network input, ``lut[raw]``."""
         lut = self.lut_on(raw.device)
-        return lut.index_select(0, raw.reshape(-1).to(torch.int32)).view(raw.shape)
+        # uint16 has few kernels off the CPU: widen its bits as int16 (sign-extended, then masked)
+        index = raw.reshape(-1).view(torch.int16).to(torch.int32).bitwise_and_(0xFFFF)
+        return lut.index_select(0, index).view(raw.shape)
 
     def __call__(self, batch: Mapping[str, Any]) -> dict[str, Any]:
         """``{"raw": (B, C, H, W) uint16, "mask": (B, H, W) uint8, "warp": (B, C, 2, 3) float32, ...}`` ->
