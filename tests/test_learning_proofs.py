@@ -23,8 +23,8 @@ from h5_fixtures import WorldSquare, random_poses, render_squares, write_sequenc
 from torch import nn
 from torch.utils.data import DataLoader
 
-import ross.datasets.radarseg as radarseg
 from ross.analysis.metrics import segmentation_metrics
+from ross.datasets import transforms
 from ross.datasets.radarseg import RadarSegDataset, power_histogram
 from ross.datasets.transforms import BevAugment, histogram_stats
 from ross.geometry import invert
@@ -283,7 +283,7 @@ def test_overfit_fails_when_the_previous_scans_are_warped_wrongly(probe, one_thr
     # Negative control, so the test above can fail: the same recipe with a wrong pose warp puts the
     # bushes of t-1, t-2 metres away from their label; they cannot be learnt (measured IoU 0.0),
     # while obstacles (seen in scan t) still are (0.92-0.94).
-    monkeypatch.setattr(radarseg, *WRONG_WARPS[wrong])
+    monkeypatch.setattr(transforms, *WRONG_WARPS[wrong])  # in channel_warps, the one pose composition
     net = train(probe_dataset(probe, BevAugment(rotate_deg=180.0, flip_lr=0.5, flip_fb=0.5)))
     m = segmentation_metrics(confusion(net, probe_dataset(probe, None)))
     print(f"warp {wrong}: train IoU {dict(zip(NAMES, np.round(m['iou'], 3).tolist()))} mIoU {m['miou']:.3f}")
