@@ -116,3 +116,13 @@ def test_the_epoch_order_is_a_function_of_seed_and_epoch_and_resumes_mid_epoch()
     assert list(s) == e1  # the skip applies once
     s.resume(1, 3)  # epoch 1 was complete: epoch 2 next
     assert s.epoch == 2 and [i for i, _ in s] == s.order(2)
+
+
+@pytest.mark.slow
+def test_a_run_with_the_device_transform_killed_and_resumed_is_bit_equal(data: Path, tmp_path: Path) -> None:
+    """data.transform_on=device (the batch finished in on_after_batch_transfer, here on the CPU):
+    the augmentation is still drawn in the dataset from (seed, epoch, index), so resume stays exact."""
+    run = tmp_path / "a" / "run"
+    res = _train(data, run, run.parent / "logs", "data.transform_on=device")
+    assert res.returncode == 0, res.stderr[-3000:]
+    _kill_and_resume(data, run, tmp_path / "b", 10, "data.transform_on=device")
