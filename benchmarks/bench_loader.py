@@ -46,12 +46,12 @@ import torch
 from torch.utils.data import DataLoader, RandomSampler, default_collate
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from h5_fixtures import straight_poses, write_sequence  # noqa: E402
+from h5_fixtures import straight_poses, write_sequence
 
-from ross.datasets.radarseg import RadarSegDataset  # noqa: E402
-from ross.datasets.transforms import BevAugment, pixel_warp, planar  # noqa: E402
-from ross.geometry import invert  # noqa: E402
-from ross.taxonomy import BUSHES, GROUND, IGNORE_INDEX, OBSTACLES, build_remap  # noqa: E402
+from ross.datasets.radarseg import RadarSegDataset
+from ross.datasets.transforms import BevAugment, pixel_warp, planar
+from ross.geometry import invert
+from ross.taxonomy import BUSHES, GROUND, IGNORE_INDEX, OBSTACLES, build_remap
 
 REMAP = build_remap(["ground", "bushes", "obstacles"], {"ground": GROUND, "bushes": BUSHES, "obstacles": OBSTACLES})
 AUGMENT = BevAugment(rotate_deg=180.0, flip_lr=0.5, flip_fb=0.5)
@@ -216,18 +216,26 @@ def transform_table(path: Path, args: argparse.Namespace) -> None:
     print(f"| input | DeviceTransform ms/batch | raw samples, {n} in-process ms | CPU path, {n} samples "
           "in-process ms |")
     print("|---|---:|---:|---:|")
-    cpu_dev = torch.device("cpu")
     for frames in (1, 3):
-        cpu = dataset(path, frames=frames, mask_dtype=torch.uint8)
-        dev = dataset(path, frames=frames, transform_on="device")
-        items = [(i % len(dev), (0, 0, i)) for i in range(n)]
-        batch = default_collate([dev[i] for i in items])
-        transform = dev.device_transform()
-        cells = [seconds_per_call(lambda: transform(batch), 3 * args.repeats, cpu_dev),
-                 seconds_per_call(lambda: default_collate([dev[i] for i in items]), 3 * args.repeats, cpu_dev),
-                 seconds_per_call(lambda: default_collate([cpu[i] for i in items]), 3 * args.repeats, cpu_dev)]
+        cells = batch_costs(path, frames, n, 3 * args.repeats)
         print(f"| ch{frames} | " + " | ".join(
             f"{1e3 * statistics.median(c):.0f} ({1e3 * min(c):.0f}–{1e3 * max(c):.0f})" for c in cells) + " |")
+
+
+def batch_costs(path: Path, frames: int, n: int, repeats: int) -> list[list[float]]:
+    """Seconds per batch of ``n``: DeviceTransform on the CPU, making the raw samples, making the CPU path's."""
+    cpu = dataset(path, frames=frames, mask_dtype=torch.uint8)
+    dev = dataset(path, frames=frames, transform_on="device")
+    items = [(i % len(dev), (0, 0, i)) for i in range(n)]
+    batch = default_collate([dev[i] for i in items])
+    transform = dev.device_transform()
+    here = torch.device("cpu")
+    costs = [seconds_per_call(lambda: transform(batch), repeats, here),
+             seconds_per_call(lambda: default_collate([dev[i] for i in items]), repeats, here),
+             seconds_per_call(lambda: default_collate([cpu[i] for i in items]), repeats, here)]
+    cpu.close()
+    dev.close()
+    return costs
 
 
 # ----------------------------------------------------------------------------- the feed check (a GPU)
