@@ -29,12 +29,17 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from torch.utils.data import DataLoader
 
 from ross.datasets.device_transform import DeviceTransform, is_raw_batch
-from ross.datasets.radarseg import TRANSFORM_ON, RadarSegDataset, class_pixel_counts, power_histogram
+from ross.datasets.radarseg import (
+    TRANSFORM_ON,
+    RadarSegDataset,
+    class_pixel_counts,
+    power_histogram,
+)
 from ross.datasets.resumable import EpochSampler
 from ross.datasets.transforms import BevAugment, Normalization, histogram_stats
 from ross.errors import RossConfigError, RossDataError
-from ross.taxonomy import build_remap
 from ross.fileio import read_yaml
+from ross.taxonomy import build_remap
 
 SPLITS = ("train", "val", "test")
 HOW_TO_MAKE = (
