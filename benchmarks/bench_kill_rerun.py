@@ -4,8 +4,8 @@
 The three commands: ``ross sim`` of a small twin with ``export=rosbag2`` (the bags too);
 ``ross labels`` on its output; ``ross train`` whose ``prepare_data()`` generates and labels the
 same twin (then validates the untrained model; its data folder is compared). For each moment the command (a process group: its workers die with it) is killed after a
-random delay in ``[0, T]`` (``T``: the uninterrupted run's wall time), then run again to the
-end. The result must equal the uninterrupted run's (every file of the twin byte for byte; every
+random delay in ``[0, T]`` (``T``: the uninterrupted run's wall time, or the last run's that ended
+before its kill: load changes), then run again to the end. The result must equal the uninterrupted run's (every file of the twin byte for byte; every
 HDF5 dataset and attribute, ``splits.yaml`` and the fidelity of ``labels_report.json``) and no
 temporary file may be left. Then two runs are started on one fresh output at once: both must
 succeed (one waits for the other's lock; a training waits at the twin's and the labels' locks)\nwith the same result.
@@ -173,7 +173,10 @@ def kill_and_rerun(moments: int, seed: int = 0, work: Path | None = None) -> dic
         for name, (make, data) in cases(ref_twin).items():
             out = work / f"{name}_{k:02d}"
             delay = rng.uniform(0.0, limit[name])
+            t0 = time.perf_counter()
             finished = kill_after(make(out), delay)
+            if finished is not None:  # it ended first: the machine got faster, the window follows it
+                limit[name] = time.perf_counter() - t0
             left = len(temporaries(out)) if out.exists() else 0
             stage = prepare_stage(data(out)) if name == "train" else None
             run(make(out))
