@@ -42,8 +42,13 @@ def _key_bucket(key: np.int64, tile_shift: int, bmask: np.int64) -> np.int64:
 
 @nb.njit(cache=True, nogil=True)
 def _slot(key: np.int64, mask: np.int64) -> np.int64:
-    h = np.uint64(key) * np.uint64(0x9E3779B97F4A7C15)
-    return np.int64(h >> np.uint64(20)) & mask
+    """Home slot of a pair key in a table of ``mask + 1`` slots: a hash of its *voxel* (the key
+    without its label bits), so a voxel's labels share one linear-probing run. The shift folds the
+    ``ix`` bits down before the multiply, and the product's high half is used: every coordinate
+    bit moves the slot (the low bits of ``key * odd`` alone ignore ``ix``)."""
+    v = np.uint64(key >> LABEL_BITS)
+    h = (v ^ (v >> np.uint64(31))) * np.uint64(0x9E3779B97F4A7C15)
+    return np.int64(h >> np.uint64(32)) & mask
 
 
 @nb.njit(cache=True, nogil=True)
@@ -148,25 +153,102 @@ def count_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
     return k, c, sm, -1
 
 
-#: per-bucket table records: a (voxel, label) pair, and a voxel's best pair so far (one cache line each)
+#: a table slot: a (voxel, label) pair, its point count and the sum of its points' in-voxel
+#: positions (24 B); ``key == -1``: empty
 PAIR_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("sx", np.float32), ("sy", np.float32),
                       ("sz", np.float32)])
-VOXEL_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("pair", np.int32)])
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _find(pairs, key, mask):
+    """Slot of ``key`` in ``pairs``, or the empty slot where it belongs (linear probing)."""
+    s = _slot(key, mask)
+    while True:
+        k = pairs[s].key
+        if k == key or k == -1:
+            return s
+        s = (s + 1) & mask
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _claim(pairs, s, key):
+    """Start an empty slot ``s`` for ``key``: no points yet."""
+    pairs[s].key = key
+    pairs[s].count = 0
+    pairs[s].sx = 0.0
+    pairs[s].sy = 0.0
+    pairs[s].sz = 0.0
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _accumulate(slot, weight, fx, fy, fz):
+    """Add ``weight`` points whose in-voxel positions sum to ``f*`` (float32) to a slot."""
+    slot.count += weight
+    slot.sx += fx
+    slot.sy += fy
+    slot.sz += fz
+
+
+@nb.njit(cache=True, nogil=True)
+def _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m):
+    """Write the listed pairs at output rows ``m, m + 1, ...`` in the order they were listed (first
+    seen first); returns the next free row. ``vote``: one row per voxel instead, at its first
+    listed pair: the pair with most points, ties -> smallest label index (the key's low bits).
+
+    A voxel's pairs lie in one probing run (:func:`_slot`), its first listed pair before the
+    others (they were placed later, past it), so the vote scans on from that pair to the next
+    empty slot. It zeroes the counts of the voxel's pairs, which marks the voxel as written
+    (every pair holds at least one point).
+    """
+    for u in range(nused):
+        best = used[u]
+        bc = pairs[best].count
+        if not vote:
+            m = _write(pairs[best], bc, out_keys, out_counts, out_sums, m)
+            continue
+        if bc == 0:
+            continue  # this voxel was written at an earlier pair
+        voxel = pairs[best].key >> LABEL_BITS
+        s = (best + 1) & mask
+        while pairs[s].key != -1:
+            k = pairs[s].key
+            if k >> LABEL_BITS == voxel:
+                c = pairs[s].count
+                if c > bc or (c == bc and k < pairs[best].key):
+                    best, bc = s, c
+                pairs[s].count = 0
+            s = (s + 1) & mask
+        m = _write(pairs[best], bc, out_keys, out_counts, out_sums, m)
+    return m
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _write(pair, count, out_keys, out_counts, out_sums, m):
+    """Write ``pair`` with ``count`` at output row ``m``; return ``m + 1``."""
+    out_keys[m] = pair.key
+    out_counts[m] = count
+    out_sums[m, 0] = pair.sx
+    out_sums[m, 1] = pair.sy
+    out_sums[m, 2] = pair.sz
+    return m + 1
+
+
+@nb.njit(cache=True, nogil=True)
+def _clear(pairs, used, nused):
+    """Empty the listed slots (cost ~ the pairs, not the table)."""
+    for u in range(nused):
+        pairs[used[u]].key = -1
 
 
 @nb.njit(cache=True, nogil=True)
 def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
     """The per-bucket counting of :func:`reduce_pairs` over entries already grouped by bucket.
 
-    Per bucket, an open-addressing table of records (twice the bucket's entries, so it stays in
-    cache; a slot is one cache line) counts the pairs; the slots used are listed, so emptying
-    the table costs the pairs, not the table. The output overwrites the input arrays from the
-    front (a bucket's output never outruns the entries already read): no second set of N-sized
-    arrays is touched; when few entries remain, the output is copied out so that it does not
-    pin the input's memory.
-
-    Long on purpose: one pass whose state (the table, its used-slot list, the write cursor) spans
-    every bucket; split into calls, numba would pass that state around per entry on the hot path.
+    Per bucket, an open-addressing table (twice the bucket's entries, so it stays in cache) counts
+    the pairs, then :func:`_emit` writes them (or their votes) and the used slots are emptied.
+    The output overwrites the input arrays from the front (a bucket's output never
+    outruns the entries already read): no second set of N-sized arrays is touched; when few
+    entries remain, the output is copied out so that it does not pin the input's memory.
     """
     total = hist[nbuckets]
     unit = sorted_w.shape[0] == 0
@@ -183,11 +265,6 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
     for s in range(cap):
         pairs[s].key = -1
     used = np.empty(cap, dtype=np.int64)
-    voxels = np.empty(cap if vote else 0, dtype=VOXEL_SLOT)  # best label per voxel, fed the bucket's pairs
-    for s in range(len(voxels)):
-        voxels[s].key = -1
-    vused = np.empty(cap if vote else 0, dtype=np.int64)
-    lab_mask = np.int64((1 << LABEL_BITS) - 1)
     m = 0
     for b in range(nbuckets):
         lo = hist[b]
@@ -199,81 +276,20 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
             size *= 2
         mask = np.int64(size - 1)
         nused = 0
-        prev = np.int64(-2)
-        prev_s = np.int64(0)
         for j in range(lo, hi):
             key = sorted_keys[j]
-            if key != prev:
-                s = _slot(key, mask)
-                while True:
-                    k = pairs[s].key
-                    if k == key:
-                        break
-                    if k == -1:
-                        pairs[s].key = key
-                        pairs[s].count = 0
-                        pairs[s].sx = 0.0
-                        pairs[s].sy = 0.0
-                        pairs[s].sz = 0.0
-                        used[nused] = s
-                        nused += 1
-                        break
-                    s = (s + 1) & mask
-                prev = key
-                prev_s = s
-            slot = pairs[prev_s]
-            slot.count += np.uint32(1) if unit else sorted_w[j]
-            slot.sx += sorted_sums[j, 0]
-            slot.sy += sorted_sums[j, 1]
-            slot.sz += sorted_sums[j, 2]
-        if not vote:
-            for u in range(nused):
-                m = _emit(pairs[used[u]], pairs[used[u]].count, out_keys, out_counts, out_sums, m)
-            continue
-        nv = 0
-        for u in range(nused):
-            s = used[u]
-            key = pairs[s].key
-            c = pairs[s].count
-            vkey = key & ~lab_mask
-            s2 = _slot(vkey, mask)
-            while True:
-                k2 = voxels[s2].key
-                if k2 == vkey:
-                    # most points; ties -> smallest label index (the key's low bits)
-                    if c > voxels[s2].count or (c == voxels[s2].count and key < pairs[voxels[s2].pair].key):
-                        voxels[s2].count = c
-                        voxels[s2].pair = s
-                    break
-                if k2 == -1:
-                    voxels[s2].key = vkey
-                    voxels[s2].count = c
-                    voxels[s2].pair = s
-                    vused[nv] = s2
-                    nv += 1
-                    break
-                s2 = (s2 + 1) & mask
-        for u in range(nv):
-            v = voxels[vused[u]]
-            m = _emit(pairs[v.pair], v.count, out_keys, out_counts, out_sums, m)
-            v.key = -1
-        for u in range(nused):
-            pairs[used[u]].key = -1
+            s = _find(pairs, key, mask)
+            if pairs[s].key == -1:
+                _claim(pairs, s, key)
+                used[nused] = s
+                nused += 1
+            _accumulate(pairs[s], np.uint32(1) if unit else sorted_w[j], sorted_sums[j, 0], sorted_sums[j, 1],
+                        sorted_sums[j, 2])
+        m = _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m)
+        _clear(pairs, used, nused)
     if m < total // 2:
         return out_keys[:m].copy(), out_counts[:m].copy(), out_sums[:m].copy()
     return out_keys[:m], out_counts[:m], out_sums[:m]
-
-
-@nb.njit(cache=True, nogil=True, inline="always")
-def _emit(pair, count, out_keys, out_counts, out_sums, m):
-    """Write ``pair`` with ``count`` at output row ``m``; empty its slot; return ``m + 1``."""
-    out_keys[m] = pair.key
-    out_counts[m] = count
-    out_sums[m, 0] = pair.sx
-    out_sums[m, 1] = pair.sy
-    out_sums[m, 2] = pair.sz
-    pair.key = -1
-    return m + 1
 
 
 def num_buckets(n: int) -> int:
