@@ -9,6 +9,7 @@ import pytest
 from ross.datasets.labelgen.projection import ProjectionConfig, label_image, voxels_in_radar_frame
 from ross.datasets.labelgen.trajectory import Trajectory, radar_trajectory
 from ross.datasets.labelgen.deskew import deskew_to_world
+from ross.datasets.labelgen import voxel_keys
 from ross.datasets.labelgen.vote import VoxelVote, reduce_points, voxel_vote
 from ross.geometry import from_xyz_rpy, invert
 from ross.sensors import lidar as lidar_io
@@ -93,6 +94,42 @@ def test_incremental_vote_memory_stays_bounded_by_distinct_pairs():
     assert acc.num_points == 30 * len(pts)
     vmap = acc.vote()
     assert np.all(vmap.support % 30 == 0)  # every voxel's counts were multiplied, none lost
+
+
+@pytest.mark.parametrize("vote", [True, False])
+def test_direct_and_bucketed_counting_give_the_same_rows_in_the_same_order(monkeypatch, vote):
+    # the one pass in point order (dense clouds) and the bucketed passes must agree bit for bit,
+    # row order and float32 sums included. Dense: 120 noisy copies ("sweeps") of 2000 points, 5 %
+    # relabelled (void and a non-RELLIS id among them), whose table grows once from 8192 slots;
+    # sparse: uniform points, sent to the bucketed passes when the first table fills, or counted
+    # in one pass when the table is large enough
+    rng = np.random.default_rng(3)
+    base = rng.uniform(-15, 15, size=(2000, 3)) * [1, 1, 0.03]
+    dense = np.concatenate([base + rng.normal(0, 0.01, base.shape) for _ in range(120)])
+    dense_lab = np.where(rng.random(len(dense)) < 0.05, rng.choice(np.array([0, 3, 4, 300]), len(dense)),
+                         np.tile(rng.choice(np.array([3, 4, 19]), len(base)), 120))
+    sparse = rng.uniform(-300, 300, size=(300_000, 3))
+    sparse_lab = rng.choice(np.array([0, 3, 4, 19]), len(sparse))
+    bucketed = voxel_keys._count_bucketed
+    calls = []
+    monkeypatch.setattr(voxel_keys, "_count_bucketed", lambda *a: calls.append(1) or bucketed(*a))
+    for xyz, lab, first_table, falls_back in ((dense, dense_lab, 1 << 13, False),
+                                              (sparse, sparse_lab, voxel_keys.FIRST_TABLE, True),
+                                              (sparse, sparse_lab, 1 << 21, False)):
+        nb_ = voxel_keys.num_buckets(len(xyz))
+        monkeypatch.setattr(voxel_keys, "FIRST_TABLE", first_table)
+        calls.clear()
+        got = voxel_keys.count_points(xyz, lab, voxel_keys.ID_TO_INDEX, 5.0, 4, nb_, vote)
+        assert bool(calls) == falls_back
+        ref = bucketed(xyz, lab, voxel_keys.ID_TO_INDEX, 5.0, 4, nb_, vote)
+        assert got[3] == ref[3] == -1 and len(got[0]) > 1000
+        for x, y in zip(got[:3], ref[:3]):
+            np.testing.assert_array_equal(x, y)
+    # the first point outside the key range (or not finite) is reported by both
+    xyz = dense.copy()
+    xyz[[70_000, 90_000]] = [np.nan, 0.0, 0.0]
+    for count in (voxel_keys.count_points, bucketed):
+        assert count(xyz, np.full(len(xyz), 3), voxel_keys.ID_TO_INDEX, 5.0, 4, 16, vote)[3] == 70_000
 
 
 def test_one_voxel_lands_on_the_design_pixel_through_the_extrinsics():

@@ -91,9 +91,10 @@ class VoxelVote:
 
     Reduced pairs (from :func:`reduce_points` or a sweep) are appended to one buffer; when the
     pairs appended since the last compaction outnumber both ``flush_pairs`` and the distinct
-    pairs already held, the buffer is reduced again in place (the bucketed reduction of
-    :func:`voxel_vote`, weighted). So the buffer stays within ~2x the distinct pairs (or
-    ``flush_pairs``) while each merge is a sequential copy, not a random hash-table access.
+    pairs already held, the buffer is reduced again in place (the bucketed reduction,
+    :func:`~ross.datasets.labelgen.voxel_keys.reduce_pairs`, weighted). So the buffer stays within
+    ~2x the distinct pairs (or ``flush_pairs``) while each merge is a sequential copy, not a
+    random hash-table access.
     Each pair keeps its point count and the sum of its points' in-voxel positions (24 bytes).
 
     Args:
@@ -198,7 +199,9 @@ def voxel_vote(xyz_world: np.ndarray, labels: np.ndarray, voxel_m: float = 0.2, 
                tile_vox: int = 64) -> VoxelMap:
     """One-shot vote of a point set ``(N, 3)`` (world frame, m) with RELLIS ids ``(N,)``.
 
-    Same result as :class:`VoxelVote` fed the same points; faster (one bucketed pass).
+    Same result as :class:`VoxelVote` fed the same points; faster: a dense cloud (accumulated
+    sweeps) is counted in one pass in point order, a sparse one in two bucketed passes (see
+    :func:`~ross.datasets.labelgen.voxel_keys.count_points`).
     """
     if not voxel_m > 0:
         raise RossConfigError(f"voxel size {voxel_m!r} m; expected a positive length")

@@ -1,9 +1,15 @@
-"""The numba hash tables behind the voxel vote: packed ``(voxel, label)`` keys, counted per bucket.
+"""The numba hash tables behind the voxel vote: packed ``(voxel, label)`` keys counted per pair.
 
 Memory is bounded by the number of distinct (voxel, label) pairs, never by the number of
-points: points become packed ``(ix, iy, iz, label)`` keys, which are counted in two bucketed
-passes (a counting sort by square tile, then a cache-resident open-addressing hash table per
-bucket). :mod:`ross.datasets.labelgen.vote` (the public API) and
+points: points become packed ``(ix, iy, iz, label)`` keys, counted in open-addressing tables of
+:data:`PAIR_SLOT` records (a voxel's labels share one probing run, so the vote scans that run).
+Two ways to fill them, same output: a *dense* cloud (accumulated sweeps, many points per pair,
+each pair met again sweep after sweep) is counted in one pass, in point order, into one growing
+table whose recent pairs stay in cache (:func:`count_points`); a cloud without that reuse (about
+one point per pair) and already reduced pairs go through two bucketed passes: a counting sort by
+square tile, then a cache-resident table per bucket (:func:`reduce_pairs`). Both add a pair's
+in-voxel positions point by point in point order (float32), and both return the rows by bucket,
+then first seen. :mod:`ross.datasets.labelgen.vote` (the public API) and
 :mod:`ross.datasets.labelgen.accumulate` (sweeps into keys) build on these kernels.
 
 Key layout (63 bits): ``ix`` and ``iy`` 22 bits each, ``iz`` 14 bits (all offset to be
@@ -15,6 +21,9 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ross.taxonomy import RELLIS_IDS
 
@@ -25,30 +34,14 @@ ID_TO_INDEX[INDEX_TO_ID] = np.arange(len(INDEX_TO_ID), dtype=np.uint8)
 XY_BITS, Z_BITS, LABEL_BITS = 22, 14, 5
 XY_OFF, Z_OFF = 1 << (XY_BITS - 1), 1 << (Z_BITS - 1)
 
-
-@nb.njit(cache=True, nogil=True)
-def _bucket(ix: np.int64, iy: np.int64, tile_shift: int, bmask: np.int64) -> np.int64:
-    """Spatial bucket of a voxel: a hash of its square tile (``2**tile_shift`` voxels a side)."""
-    return (((ix >> tile_shift) * np.int64(73856093)) ^ ((iy >> tile_shift) * np.int64(19349663))) & bmask
-
-
-@nb.njit(cache=True, nogil=True)
-def _key_bucket(key: np.int64, tile_shift: int, bmask: np.int64) -> np.int64:
-    """:func:`_bucket` of a packed pair key."""
-    ix = key >> (XY_BITS + Z_BITS + LABEL_BITS)
-    iy = (key >> (Z_BITS + LABEL_BITS)) & np.int64((1 << XY_BITS) - 1)
-    return _bucket(ix, iy, tile_shift, bmask)
-
-
-@nb.njit(cache=True, nogil=True)
-def _slot(key: np.int64, mask: np.int64) -> np.int64:
-    """Home slot of a pair key in a table of ``mask + 1`` slots: a hash of its *voxel* (the key
-    without its label bits), so a voxel's labels share one linear-probing run. The shift folds the
-    ``ix`` bits down before the multiply, and the product's high half is used: every coordinate
-    bit moves the slot (the low bits of ``key * odd`` alone ignore ``ix``)."""
-    v = np.uint64(key >> LABEL_BITS)
-    h = (v ^ (v >> np.uint64(31))) * np.uint64(0x9E3779B97F4A7C15)
-    return np.int64(h >> np.uint64(32)) & mask
+#: a table slot: a (voxel, label) pair, its point count and the sum of its points' in-voxel
+#: positions (24 B); ``key == -1``: empty
+PAIR_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("sx", np.float32), ("sy", np.float32),
+                      ("sz", np.float32)])
+#: points packed (and their table slots prefetched) before they are counted, in the direct pass
+GROUP = 64
+#: slots of the direct pass's first table (6 MB; fewer for fewer points); it grows 4x when half full
+FIRST_TABLE = 1 << 18
 
 
 @nb.njit(cache=True, nogil=True)
@@ -67,44 +60,6 @@ def pack_key(fx: float, fy: float, fz: float, li: np.int64):
 
 
 @nb.njit(cache=True, nogil=True)
-def reduce_pairs(keys, weights, sums, tile_shift, nbuckets, vote):
-    """Distinct (voxel, label) pairs of ``keys`` (-1 = skip), bucket by bucket in cache-sized tables.
-
-    ``weights`` (uint32, or empty: 1 each) and ``sums (N, 3)`` are the entries' point counts and
-    in-voxel position sums. ``vote=False``: returns the pairs ``(pair_key, count, frac_sum)``;
-    ``vote=True``: one entry per voxel ``(voxel_key << 5 | best_label, count, frac_sum)``, best =
-    most points, ties -> smallest label index, ``frac_sum`` of the best label's points.
-    """
-    n = keys.shape[0]
-    unit = weights.shape[0] == 0
-    bmask = np.int64(nbuckets - 1)
-    hist = np.zeros(nbuckets + 1, dtype=np.int64)
-    for i in range(n):
-        if keys[i] != -1:
-            hist[_key_bucket(keys[i], tile_shift, bmask) + 1] += 1
-    for b in range(nbuckets):
-        hist[b + 1] += hist[b]
-    total = hist[nbuckets]
-    sorted_keys = np.empty(total, dtype=np.int64)
-    sorted_w = np.empty(0 if unit else total, dtype=np.uint32)
-    sorted_sums = np.empty((total, 3), dtype=np.float32)
-    fill = hist[:-1].copy()
-    for i in range(n):
-        key = keys[i]
-        if key != -1:
-            b = _key_bucket(key, tile_shift, bmask)
-            j = fill[b]
-            sorted_keys[j] = key
-            if not unit:
-                sorted_w[j] = weights[i]
-            sorted_sums[j, 0] = sums[i, 0]
-            sorted_sums[j, 1] = sums[i, 1]
-            sorted_sums[j, 2] = sums[i, 2]
-            fill[b] = j + 1
-    return _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote)
-
-
-@nb.njit(cache=True, nogil=True)
 def vote_index(label, lut) -> np.int64:
     """Label index of a RELLIS id that votes, else -1 (void, or not a RELLIS id)."""
     if label < 0 or label > 255:
@@ -114,49 +69,63 @@ def vote_index(label, lut) -> np.int64:
 
 
 @nb.njit(cache=True, nogil=True)
-def count_points(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
-    """Points + RELLIS ids straight to reduced pairs / votes: two passes, no per-point temporaries.
-
-    Returns ``(keys, counts, frac_sums, bad)``; ``bad`` = index of a non-finite or out-of-range
-    point, else -1.
-    """
-    n = xyz.shape[0]
-    bmask = np.int64(nbuckets - 1)
-    hist = np.zeros(nbuckets + 1, dtype=np.int64)
-    for i in range(n):
-        li = vote_index(labels[i], lut)
-        if li < 0:
-            continue
-        key, _, _, _ = pack_key(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, li)
-        if key == -1:
-            return np.empty(0, np.int64), np.empty(0, np.uint32), np.empty((0, 3), np.float32), i
-        hist[_key_bucket(key, tile_shift, bmask) + 1] += 1
-    for b in range(nbuckets):
-        hist[b + 1] += hist[b]
-    total = hist[nbuckets]
-    sorted_keys = np.empty(total, dtype=np.int64)
-    sorted_frac = np.empty((total, 3), dtype=np.float32)
-    fill = hist[:-1].copy()
-    for i in range(n):
-        li = vote_index(labels[i], lut)
-        if li < 0:
-            continue
-        key, ax, ay, az = pack_key(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, li)
-        b = _key_bucket(key, tile_shift, bmask)
-        j = fill[b]
-        sorted_keys[j] = key
-        sorted_frac[j, 0] = ax
-        sorted_frac[j, 1] = ay
-        sorted_frac[j, 2] = az
-        fill[b] = j + 1
-    k, c, sm = _reduce_sorted(sorted_keys, np.empty(0, np.uint32), sorted_frac, hist, nbuckets, vote)
-    return k, c, sm, -1
+def _bucket(ix: np.int64, iy: np.int64, tile_shift: int, bmask: np.int64) -> np.int64:
+    """Spatial bucket of a voxel: a hash of its square tile (``2**tile_shift`` voxels a side)."""
+    return (((ix >> tile_shift) * np.int64(73856093)) ^ ((iy >> tile_shift) * np.int64(19349663))) & bmask
 
 
-#: a table slot: a (voxel, label) pair, its point count and the sum of its points' in-voxel
-#: positions (24 B); ``key == -1``: empty
-PAIR_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("sx", np.float32), ("sy", np.float32),
-                      ("sz", np.float32)])
+@nb.njit(cache=True, nogil=True)
+def _key_bucket(key: np.int64, tile_shift: int, bmask: np.int64) -> np.int64:
+    """:func:`_bucket` of a packed pair key."""
+    ix = key >> (XY_BITS + Z_BITS + LABEL_BITS)
+    iy = (key >> (Z_BITS + LABEL_BITS)) & np.int64((1 << XY_BITS) - 1)
+    return _bucket(ix, iy, tile_shift, bmask)
+
+
+def num_buckets(n: int) -> int:
+    """Buckets for ``n`` entries: a power of two, ~8192 entries each (per-bucket tables stay in L2)."""
+    return 1 << max(0, int(np.ceil(np.log2(max(1, n // 8192)))))
+
+
+@nb.njit(cache=True, nogil=True)
+def _slot(key: np.int64, mask: np.int64) -> np.int64:
+    """Home slot of a pair key in a table of ``mask + 1`` slots: a hash of its *voxel* (the key
+    without its label bits), so a voxel's labels share one linear-probing run. The shift folds the
+    ``ix`` bits down before the multiply, and the product's high half is used: every coordinate
+    bit moves the slot (the low bits of ``key * odd`` alone ignore ``ix``)."""
+    v = np.uint64(key >> LABEL_BITS)
+    h = (v ^ (v >> np.uint64(31))) * np.uint64(0x9E3779B97F4A7C15)
+    return np.int64(h >> np.uint64(32)) & mask
+
+
+@intrinsic
+def _prefetch(typingctx, array, index):
+    """Hint the CPU to fetch ``array[index]`` into cache for writing (LLVM ``prefetch``); no effect
+    on results. Lets the table misses of a group of points overlap instead of queueing."""
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1]], wraparound=False)
+        i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
+                                            "llvm.prefetch.p0")
+        builder.call(fn, [builder.bitcast(ptr, i8p), i32(1), i32(3), i32(1)])  # write, keep in cache, data
+        return context.get_dummy_value()
+    return nb.types.void(array, index), codegen
+
+
+def new_table(size: int) -> np.ndarray:
+    """An empty table of ``size`` (a power of two) :data:`PAIR_SLOT` records (numpy-allocated, so
+    the kernel may back a large one with huge pages)."""
+    table = np.empty(size, dtype=PAIR_SLOT)
+    table["key"] = -1
+    return table
+
+
+@nb.njit(cache=True, nogil=True)
+def _half_full(size):
+    """Used slots past which a table of ``size`` slots grows (a group may add :data:`GROUP`)."""
+    return size // 2 - GROUP
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -201,6 +170,8 @@ def _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m):
     (every pair holds at least one point).
     """
     for u in range(nused):
+        if u + GROUP < nused:
+            _prefetch(pairs, used[u + GROUP])
         best = used[u]
         bc = pairs[best].count
         if not vote:
@@ -238,6 +209,199 @@ def _clear(pairs, used, nused):
     """Empty the listed slots (cost ~ the pairs, not the table)."""
     for u in range(nused):
         pairs[used[u]].key = -1
+
+
+def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel: float, tile_shift: int,
+                 nbuckets: int, vote: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Points ``xyz (N, 3)`` float64 (world frame, m) + RELLIS ids straight to reduced pairs /
+    votes (see :func:`reduce_pairs`), in the order of the bucketed reduction.
+
+    Returns ``(keys, counts, frac_sums, bad)``; ``bad`` = index of the first non-finite or
+    out-of-range point, else -1. A dense cloud (accumulated sweeps: many points per pair, revisited
+    sweep after sweep) is counted in one pass, in point order, into one table that grows with its
+    pairs (:func:`_count_direct`): the pairs seen lately stay in cache. A cloud whose table fills
+    up with fewer than 2 points per pair has no such reuse: it is counted by bucket
+    (:func:`_count_bucketed`) from the start. Both give the same output.
+    """
+    n = len(xyz)
+    pairs = new_table(min(FIRST_TABLE, 1 << int(2 * (n + GROUP) - 1).bit_length()))
+    used = np.empty(len(pairs) // 2, dtype=np.int64)
+    i = nused = 0
+    while i < n:
+        i, nused, bad = _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, i, n)
+        if bad >= 0:
+            return np.empty(0, np.int64), np.empty(0, np.uint32), np.empty((0, 3), np.float32), bad
+        if i == n:
+            break
+        if 2 * nused > i:  # half full, and fewer than 2 points per pair so far
+            return _count_bucketed(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote)
+        grown = new_table(4 * len(pairs))
+        used = np.concatenate([used, np.empty(len(grown) // 2 - len(used), dtype=np.int64)])
+        _rehash(pairs, used, nused, grown)
+        pairs = grown
+    keys, counts, sums = _direct_output(pairs, used, nused, vote, tile_shift, nbuckets)
+    return keys, counts, sums, -1
+
+
+@nb.njit(cache=True, nogil=True)
+def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, start, stop):
+    """Count points ``start .. stop - 1`` in point order into one table ``pairs`` (``used`` lists
+    its ``nused`` slots in first-seen order); stops early when the table is half full
+    (:func:`_half_full`).
+
+    Returns ``(next point, nused, bad)``, ``bad`` = index of a non-finite or out-of-range point,
+    else -1. In groups of :data:`GROUP` points: pack the keys and prefetch their slots, then count
+    them. Each pair's sums are added point by point in point order, as the bucketed path does.
+    """
+    mask = np.int64(pairs.shape[0] - 1)
+    limit = _half_full(pairs.shape[0])
+    keys = np.empty(GROUP, dtype=np.int64)
+    fracs = np.empty((GROUP, 3), dtype=np.float32)
+    i = start
+    while i < stop and nused <= limit:
+        g = min(GROUP, stop - i)
+        for j in range(g):
+            keys[j] = -1
+            li = vote_index(labels[i + j], lut)
+            if li < 0:
+                continue
+            p = xyz[i + j]
+            key, fx, fy, fz = pack_key(p[0] * inv_voxel, p[1] * inv_voxel, p[2] * inv_voxel, li)
+            if key == -1:
+                return i + j, nused, i + j
+            _prefetch(pairs, _slot(key, mask))
+            keys[j] = key
+            fracs[j, 0] = fx
+            fracs[j, 1] = fy
+            fracs[j, 2] = fz
+        for j in range(g):
+            key = keys[j]
+            if key == -1:
+                continue
+            s = _find(pairs, key, mask)
+            if pairs[s].key == -1:
+                _claim(pairs, s, key)
+                used[nused] = s
+                nused += 1
+            _accumulate(pairs[s], np.uint32(1), fracs[j, 0], fracs[j, 1], fracs[j, 2])
+        i += g
+    return i, nused, -1
+
+
+@nb.njit(cache=True, nogil=True)
+def _rehash(old, used, nused, new):
+    """Move the ``nused`` listed pairs of ``old`` into the empty table ``new``, in listed order (so
+    each voxel's first pair stays first in its run); ``used`` is rewritten with the new slots."""
+    mask = np.int64(new.shape[0] - 1)
+    for u in range(nused):
+        pair = old[used[u]]
+        s = _find(new, pair.key, mask)
+        new[s] = pair
+        used[u] = s
+
+
+@nb.njit(cache=True, nogil=True)
+def _direct_output(pairs, used, nused, vote, tile_shift, nbuckets):
+    """The direct path's pairs (or votes) in the bucketed path's order: by bucket, then first seen
+    (a stable counting sort of the emitted rows, which :func:`_emit` writes first seen first)."""
+    mask = np.int64(pairs.shape[0] - 1)
+    keys = np.empty(nused, dtype=np.int64)
+    counts = np.empty(nused, dtype=np.uint32)
+    sums = np.empty((nused, 3), dtype=np.float32)
+    m = _emit(pairs, used, nused, mask, vote, keys, counts, sums, 0)
+    bmask = np.int64(nbuckets - 1)
+    fill = np.zeros(nbuckets, dtype=np.int64)
+    for r in range(m):
+        fill[_key_bucket(keys[r], tile_shift, bmask)] += 1
+    start = 0
+    for b in range(nbuckets):
+        start, fill[b] = start + fill[b], start
+    out_keys = np.empty(m, dtype=np.int64)
+    out_counts = np.empty(m, dtype=np.uint32)
+    out_sums = np.empty((m, 3), dtype=np.float32)
+    for r in range(m):
+        b = _key_bucket(keys[r], tile_shift, bmask)
+        j = fill[b]
+        fill[b] = j + 1
+        out_keys[j] = keys[r]
+        out_counts[j] = counts[r]
+        out_sums[j] = sums[r]
+    return out_keys, out_counts, out_sums
+
+
+@nb.njit(cache=True, nogil=True)
+def reduce_pairs(keys, weights, sums, tile_shift, nbuckets, vote):
+    """Distinct (voxel, label) pairs of ``keys`` (-1 = skip), bucket by bucket in cache-sized tables.
+
+    ``weights`` (uint32, or empty: 1 each) and ``sums (N, 3)`` are the entries' point counts and
+    in-voxel position sums. ``vote=False``: returns the pairs ``(pair_key, count, frac_sum)``;
+    ``vote=True``: one entry per voxel ``(voxel_key << 5 | best_label, count, frac_sum)``, best =
+    most points, ties -> smallest label index, ``frac_sum`` of the best label's points.
+    """
+    n = keys.shape[0]
+    unit = weights.shape[0] == 0
+    bmask = np.int64(nbuckets - 1)
+    hist = np.zeros(nbuckets + 1, dtype=np.int64)
+    for i in range(n):
+        if keys[i] != -1:
+            hist[_key_bucket(keys[i], tile_shift, bmask) + 1] += 1
+    for b in range(nbuckets):
+        hist[b + 1] += hist[b]
+    total = hist[nbuckets]
+    sorted_keys = np.empty(total, dtype=np.int64)
+    sorted_w = np.empty(0 if unit else total, dtype=np.uint32)
+    sorted_sums = np.empty((total, 3), dtype=np.float32)
+    fill = hist[:-1].copy()
+    for i in range(n):
+        key = keys[i]
+        if key != -1:
+            b = _key_bucket(key, tile_shift, bmask)
+            j = fill[b]
+            sorted_keys[j] = key
+            if not unit:
+                sorted_w[j] = weights[i]
+            sorted_sums[j, 0] = sums[i, 0]
+            sorted_sums[j, 1] = sums[i, 1]
+            sorted_sums[j, 2] = sums[i, 2]
+            fill[b] = j + 1
+    return _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote)
+
+
+@nb.njit(cache=True, nogil=True)
+def _count_bucketed(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote):
+    """:func:`count_points` for clouds without reuse: a counting sort of the points by bucket
+    (two passes), then :func:`_reduce_sorted`; no per-point temporaries but the sorted entries."""
+    n = xyz.shape[0]
+    bmask = np.int64(nbuckets - 1)
+    hist = np.zeros(nbuckets + 1, dtype=np.int64)
+    for i in range(n):
+        li = vote_index(labels[i], lut)
+        if li < 0:
+            continue
+        key, _, _, _ = pack_key(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, li)
+        if key == -1:
+            return np.empty(0, np.int64), np.empty(0, np.uint32), np.empty((0, 3), np.float32), i
+        hist[_key_bucket(key, tile_shift, bmask) + 1] += 1
+    for b in range(nbuckets):
+        hist[b + 1] += hist[b]
+    total = hist[nbuckets]
+    sorted_keys = np.empty(total, dtype=np.int64)
+    sorted_frac = np.empty((total, 3), dtype=np.float32)
+    fill = hist[:-1].copy()
+    for i in range(n):
+        li = vote_index(labels[i], lut)
+        if li < 0:
+            continue
+        key, ax, ay, az = pack_key(xyz[i, 0] * inv_voxel, xyz[i, 1] * inv_voxel, xyz[i, 2] * inv_voxel, li)
+        b = _key_bucket(key, tile_shift, bmask)
+        j = fill[b]
+        sorted_keys[j] = key
+        sorted_frac[j, 0] = ax
+        sorted_frac[j, 1] = ay
+        sorted_frac[j, 2] = az
+        fill[b] = j + 1
+    k, c, sm = _reduce_sorted(sorted_keys, np.empty(0, np.uint32), sorted_frac, hist, nbuckets, vote)
+    return k, c, sm, -1
 
 
 @nb.njit(cache=True, nogil=True)
@@ -290,11 +454,6 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
     if m < total // 2:
         return out_keys[:m].copy(), out_counts[:m].copy(), out_sums[:m].copy()
     return out_keys[:m], out_counts[:m], out_sums[:m]
-
-
-def num_buckets(n: int) -> int:
-    """Buckets for ``n`` entries: a power of two, ~8192 entries each (per-bucket tables stay in L2)."""
-    return 1 << max(0, int(np.ceil(np.log2(max(1, n // 8192)))))
 
 
 @nb.njit(cache=True, nogil=True)
