@@ -121,9 +121,9 @@ def _prefetch(typingctx, array, index):
 def new_table(size: int) -> np.ndarray:
     """An empty open-addressing table of ``size`` (a power of two) :data:`PAIR_SLOT` records.
 
-    A large one is freshly mapped memory with transparent huge pages asked for (Linux): its
-    random accesses then miss the TLB far less (the dense vote ~5-10 % faster than in reused
-    heap memory, which keeps its small pages).
+    A large one is freshly mapped memory with transparent huge pages asked for (Linux), so that
+    its random accesses need fewer TLB entries; measured, the dense vote is ~5-10 % faster than
+    with a table in reused heap memory (which keeps its small pages).
     """
     nbytes = size * PAIR_SLOT.itemsize
     if nbytes >= HUGE_TABLE_BYTES and hasattr(mmap, "MADV_HUGEPAGE"):
