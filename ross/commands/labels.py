@@ -3,7 +3,9 @@
 Hydra overrides of ``conf/labels/labels.yaml``; ``ross labels --help`` prints the command line
 with the registered sources (:func:`ross.datasets.sources.available_sources`) and the option
 files of the other groups. With ``source=twin`` and ``sim.preset=...`` a missing raw folder is
-generated first (as the data module does).
+generated first (as the data module does). ``ross labels -m ... [hydra/launcher=joblib|submitit_slurm]``
+runs one job per sequence through Hydra's launchers, then writes the splits and the report over
+all of them (:mod:`ross.datasets.labelgen.fanout`).
 """
 
 from __future__ import annotations
