@@ -83,8 +83,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=seeds_arg, default=seeds_arg("0-9"))
     ap.add_argument("--generate", action="store_true")
     ap.add_argument("--save-model", type=Path, default=None, help="also fit the MLP on all seeds and save it")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides of conf/calib.yaml, e.g. refine.prior_deg=1.5")
     args = ap.parse_args()
-    cfg = compose("calib", ["raw_dir=x", "out=y"])
+    cfg = compose("calib", ["raw_dir=x", "out=y", *args.overrides])
     data = {}
     for s in args.seeds:
         t = time.perf_counter()

@@ -11,6 +11,7 @@ defaults:
   - odometry: truth
   - lidar_labels: file
   - projection: beam_highest
+  - refine: none
   - _self_
 
 raw_dir: ???          # the raw recording (one folder / bag per sequence)
@@ -20,6 +21,7 @@ splits: null          # null = raw_dir/splits.yaml (the twin), else all to train
 workers: 2            # processes, parallel over sequences
 progress: true        # rich progress bars
 overwrite: false      # rebuild even fresh files
+age: false            # also write /age: per label pixel the seconds to the nearest LIDAR sight of it (docs/hdf5.md)
 fan_out_job: false    # set by `ross labels -m` for its jobs: build these sequences only (splits and report come after)
 
 # the Cartesian grid (DESIGN §3); null = the source's truth grid (the twin's meta.yaml)

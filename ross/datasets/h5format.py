@@ -122,6 +122,12 @@ class SequenceWriter:
             ds[self.count] = value.astype(ds.dtype, copy=False)
         self.count += 1
 
+    @property
+    def file(self) -> h5py.File:
+        """The open temporary file (read and write), for a stage that rewrites what was appended."""
+        assert self._file is not None, "use SequenceWriter as a context manager"
+        return self._file
+
     def __exit__(self, exc_type, exc, tb) -> None:
         assert self._file is not None
         self._file.close()

@@ -24,6 +24,7 @@ from ross.datasets.labelgen.deskew import sweep_span_us
 from ross.datasets.labelgen.lidar_labels import make_labeller
 from ross.datasets.labelgen.trajectory import Trajectory
 from ross.datasets.labelgen.vote import VoxelMap, VoxelVote
+from ross.datasets.labelgen.voxel_times import VoxelTimes
 from ross.datasets.labelgen.voxel_keys import ID_TO_INDEX, XY_OFF, Z_OFF, pack_key, reduce_pairs, vote_index, num_buckets
 from ross.datasets.sources.base import Recording
 from ross.errors import RossConfigError, RossDataError
@@ -169,13 +170,17 @@ class LabelledSweeps:
 
 
 def accumulate_sequence(sweeps: Iterator[tuple[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]]],
-                        voxel_m: float, on_sweep: Callable[[], None] | None = None) -> tuple[VoxelVote, int]:
+                        voxel_m: float, on_sweep: Callable[[], None] | None = None,
+                        times: VoxelTimes | None = None) -> tuple[VoxelVote, int]:
     """All ``sweeps`` (from :class:`LabelledSweeps`) counted into one :class:`VoxelVote`, and how
-    many there were; ``on_sweep()`` is called after each."""
+    many there were; ``on_sweep()`` is called after each; ``times`` (optional) records when each
+    voxel was seen."""
     vote = VoxelVote(voxel_m)
     count = 0
-    for _, pairs in sweeps:
+    for span, pairs in sweeps:
         vote.add_pairs(*pairs)
+        if times is not None:
+            times.add(pairs[0], *span)
         count += 1
         if on_sweep is not None:
             on_sweep()

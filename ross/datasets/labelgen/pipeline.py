@@ -21,17 +21,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ross.datasets.h5format import SequenceWriter
 from ross.datasets.labelgen.accumulate import LabelledSweeps, WindowMaps, accumulate_sequence
 from ross.datasets.labelgen.extrinsics import radar_lidar_extrinsic
 from ross.datasets.labelgen.odometry import estimate_trajectory, trajectory_errors
-from ross.datasets.labelgen.projection import ProjectionConfig, label_image, voxels_in_radar_frame
+from ross.datasets.labelgen.projection import ProjectionConfig, project_labels, voxel_indices_in_radar_frame
+from ross.datasets.labelgen.refine import is_identity, make_refiner, refine_open_file
 from ross.datasets.labelgen.radar_image import RadarImager, checked_radar_scans
 from ross.datasets.labelgen.trajectory import Trajectory, radar_trajectory
 from ross.datasets.labelgen.vote import VoxelMap
+from ross.datasets.labelgen.voxel_times import VoxelTimes, voxel_age_s
 from ross.datasets.labelgen.write import config_hash, recorded_config, resample_truth, resolve_grid
 from ross.datasets.sources.base import Recording
-from ross.errors import RossDataError
+from ross.errors import RossConfigError, RossDataError
 from ross.notices import Notice, few
 from ross.sensors.navtech import PolarScan
 
@@ -48,6 +52,7 @@ class SequenceStats:
     sweeps: int = 0
     skipped_sweeps: int = 0
     voxels: int = 0
+    refined_pixels: int = 0  #: label pixels the refinement changed
     seconds: dict[str, float] = field(default_factory=dict)
     odometry: dict[str, float] | None = None
     notices: list[dict[str, Any]] = field(default_factory=list)  #: ross.notices.Notice.to_dict() of each
@@ -74,6 +79,8 @@ class _Stages:
     min_points: int
     window_s: float | None
     centroid: bool
+    age: bool
+    refine: Mapping[str, Any] | None
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], rec: Recording) -> "_Stages":
@@ -82,9 +89,15 @@ class _Stages:
         radar_cfg = cfg.get("radar") or {}
         imager = RadarImager(size_px, res, motion_compensation=bool(radar_cfg.get("motion_compensation", False)))
         acc = cfg.get("accumulate") or {}
+        age = bool(cfg.get("age", False))
+        if age and acc.get("window_s") is not None:
+            raise RossConfigError("age=true needs accumulate.window_s=null (the age of a label is measured "
+                                  "against the map of the whole sequence)")
+        refine = cfg.get("refine")
+        make_refiner(refine)  # a bad refine config fails here, before any work
         return cls(size_px, res, proj, imager, proj.per_azimuth_pose and not imager.motion_compensation,
                    float(acc.get("voxel_m", 0.2)), int(acc.get("min_points", 1)), acc.get("window_s"),
-                   bool(acc.get("centroid", True)))
+                   bool(acc.get("centroid", True)), age, None if is_identity(refine) else refine)
 
 
 def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
@@ -104,7 +117,7 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
     sweeps = LabelledSweeps(rec, cfg, traj)
     writer_cfg = {"hash": config_hash(cfg, rec), "labelgen": recorded_config(cfg)}
     with SequenceWriter(out_path, sequence=rec.name, size_px=stages.size_px, resolution_m=stages.resolution_m,
-                        config=writer_cfg, with_truth=rec.has_truth) as writer:
+                        config=writer_cfg, with_truth=rec.has_truth, with_age=stages.age) as writer:
         maps = _voxel_maps(rec, stages, sweeps, traj, stats, report, t)
         skipped: list[int] = []
         for scan in checked_radar_scans(rec):
@@ -123,6 +136,10 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
                 f"sequence {rec.name}: lidar and radar times do not overlap: no radar scan lies within the "
                 f"odometry/lidar time span [{traj.start_us}, {traj.end_us}] us ({stats.skipped_scans} scans skipped)"
             )
+        if stages.refine is not None:
+            t = time.perf_counter()
+            stats.refined_pixels = refine_open_file(writer.file, make_refiner(stages.refine))
+            stats.tick("refine", t)
     return stats
 
 
@@ -160,13 +177,16 @@ def _voxel_maps(rec: Recording, stages: _Stages, sweeps: LabelledSweeps, traj: T
     """The voxel map of each radar scan: one vote of the whole sequence, or a window's."""
     if stages.window_s is not None:
         return WindowMaps(sweeps(), float(stages.window_s), stages.voxel_m, stages.min_points)
+    times = VoxelTimes() if stages.age else None
     vote, stats.sweeps = accumulate_sequence(sweeps(), stages.voxel_m,
-                                             on_sweep=lambda: report("sweeps", 1, rec.num_lidar_sweeps()))
+                                             on_sweep=lambda: report("sweeps", 1, rec.num_lidar_sweeps()), times=times)
     t = stats.tick("accumulate", t)
     if stats.sweeps == 0:
         raise RossDataError(f"sequence {rec.name}: no lidar sweep lies within the odometry's time span "
                             f"[{traj.start_us}, {traj.end_us}] us")
     vmap = vote.vote(min_points=stages.min_points)
+    if times is not None:
+        vmap.seen_us = times.spans(vmap.ijk)
     stats.voxels = len(vmap)
     stats.tick("vote", t)
     return lambda scan: vmap
@@ -180,15 +200,17 @@ def _write_scan(writer: SequenceWriter, rec: Recording, scan: PolarScan, maps: "
     if stages.window_s is not None:
         t = stats.tick("window_vote", t)
     image = stages.imager(scan, radar_traj)
-    pts, lab = voxels_in_radar_frame(vm, scan, radar_traj, stages.size_px, stages.resolution_m,
-                                     stages.per_azimuth_pose, stages.centroid)
-    label, valid = label_image(pts, lab, stages.size_px, stages.resolution_m, stages.projection,
-                               max_range_m=scan.max_range_m)
+    pts, kept = voxel_indices_in_radar_frame(vm, scan, radar_traj, stages.size_px, stages.resolution_m,
+                                             stages.per_azimuth_pose, stages.centroid)
+    ages = voxel_age_s(vm.seen_us[kept], scan.stamp_us) if vm.seen_us is not None else None
+    label, valid, age = project_labels(pts, vm.label[kept], stages.size_px, stages.resolution_m, stages.projection,
+                                       max_range_m=scan.max_range_m, voxel_age_s=ages)
     pose = radar_traj.at(scan.stamp_us)[0]
     t = stats.tick("project", t)
     truth_img = None
     if rec.has_truth:
         truth_img = resample_truth(rec.truth_label(scan), rec.truth_grid, stages.size_px, stages.resolution_m)
-    writer.append(radar=image, label=label, valid=valid, pose=pose, timestamp_us=scan.stamp_us, truth=truth_img)
+    writer.append(radar=image, label=label, valid=valid, pose=pose, timestamp_us=scan.stamp_us, truth=truth_img,
+                  age=None if age is None else age.astype(np.float16))
     stats.scans += 1
     stats.tick("write", t)

@@ -31,7 +31,7 @@ import functools
 import importlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba as nb
 import numpy as np
@@ -99,11 +99,19 @@ def voxels_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Trajector
     ``radar_traj`` is ``T_world_radar(t)``. A voxel's position is the centroid of its winning
     label's points (``centroid``) or its centre. Only voxels within the grid's square are kept.
     """
+    p, kept = voxel_indices_in_radar_frame(vmap, scan, radar_traj, size_px, resolution_m, per_azimuth_pose, centroid)
+    return p, vmap.label[kept]
+
+
+def voxel_indices_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Trajectory, size_px: int,
+                                 resolution_m: float, per_azimuth_pose: bool, centroid: bool = True
+                                 ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`voxels_in_radar_frame` with the voxels' indices into ``vmap`` ``(K,)`` instead of their labels."""
     T0 = radar_traj.at(scan.stamp_us)[0]
     half = (size_px / 2.0) * resolution_m
     idx = vmap.near(T0[0, 3], T0[1, 3], half * 1.05 + 1.0)
     if len(idx) == 0:
-        return np.zeros((0, 3), np.float32), np.zeros(0, np.uint8)
+        return np.zeros((0, 3), np.float32), np.zeros(0, np.int64)
     if per_azimuth_pose:
         az = np.asarray(scan.azimuth_rad, dtype=np.float64)
         order = np.argsort(az, kind="stable")
@@ -111,9 +119,8 @@ def voxels_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Trajector
         az_sorted = az[order]
     else:
         T_inv, az_sorted = np.zeros((0, 3, 4)), np.zeros(0)
-    p, kept = _to_radar_frame(vmap.centres(centroid=centroid), idx, invert(T0)[:3, :], half + resolution_m,
-                              az_sorted, np.ascontiguousarray(T_inv))
-    return p, vmap.label[kept]
+    return _to_radar_frame(vmap.centres(centroid=centroid), idx, invert(T0)[:3, :], half + resolution_m,
+                           az_sorted, np.ascontiguousarray(T_inv))
 
 
 @nb.njit(cache=True, nogil=True)
@@ -150,12 +157,32 @@ def _to_radar_frame(world, idx, T0_inv, lim, az_sorted, T_inv):
     return out[:m], kept[:m]
 
 
+class ProjectedLabels(NamedTuple):
+    """One scan's projected labels: RELLIS ids ``(H, W) uint8`` (0 where not valid), ``valid (H, W)
+    bool`` and, when voxel ages were given, ``age (H, W) float32`` seconds (NaN where not valid)."""
+
+    label: np.ndarray
+    valid: np.ndarray
+    age: np.ndarray | None = None
+
+
 def label_image(points_radar: np.ndarray, labels: np.ndarray, size_px: int, resolution_m: float,
                 cfg: ProjectionConfig, max_range_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(label (H, W) uint8 RELLIS ids, valid (H, W) bool)`` from radar-frame voxel centres.
 
     ``max_range_m`` (the radar's) bounds ``valid``; the config's ``max_range_m`` overrides it.
     """
+    out = project_labels(points_radar, labels, size_px, resolution_m, cfg, max_range_m)
+    return out.label, out.valid
+
+
+def project_labels(points_radar: np.ndarray, labels: np.ndarray, size_px: int, resolution_m: float,
+                   cfg: ProjectionConfig, max_range_m: float | None = None,
+                   voxel_age_s: np.ndarray | None = None) -> ProjectedLabels:
+    """:func:`label_image`, and with ``voxel_age_s (K,)`` (each voxel's age for this scan) the age
+    of each valid pixel: the least age of the voxels its rule looked at (those within the height
+    band, and the beam for beam rules); a pixel grown by ``valid_dilation_px`` takes the age of the
+    pixel it took its label from."""
     x, y, z = points_radar[:, 0], points_radar[:, 1], points_radar[:, 2]
     row, col = xy_to_pixel(x, y, size_px, resolution_m)
     keep = (row >= 0) & (row < size_px) & (col >= 0) & (col < size_px)
@@ -169,17 +196,33 @@ def label_image(points_radar: np.ndarray, labels: np.ndarray, size_px: int, reso
     support = start[1:] > start[:-1]
     label = np.where(support, INDEX_TO_ID[rule.choose(columns)], 0).reshape(size_px, size_px)
     valid = support.reshape(size_px, size_px)
+    age = None
+    if voxel_age_s is not None:
+        age = _least_per_pixel(np.asarray(voxel_age_s, np.float32)[keep], start, members).reshape(size_px, size_px)
     if cfg.valid_dilation_px > 0 and valid.any():
         dist, (ii, jj) = ndimage.distance_transform_edt(~valid, return_indices=True)
         grow = (dist <= cfg.valid_dilation_px) & ~valid
         label = np.where(grow, label[ii, jj], label)
+        if age is not None:
+            age = np.where(grow, age[ii, jj], age)
         valid = valid | grow
     limit = cfg.max_range_m if cfg.max_range_m is not None else max_range_m
     if limit is not None:
         inside = _within_range(size_px, float(resolution_m), float(limit))
         valid &= inside
     label = np.where(valid, label, 0).astype(np.uint8)
-    return label, valid
+    if age is not None:
+        age = np.where(valid, age, np.float32(np.nan))
+    return ProjectedLabels(label, valid, age)
+
+
+def _least_per_pixel(values: np.ndarray, start: np.ndarray, members: np.ndarray) -> np.ndarray:
+    """``(P,)`` float32 least of ``values[members[start[q]:start[q + 1]]]`` per pixel ``q`` (NaN if empty)."""
+    out = np.full(len(start) - 1, np.nan, dtype=np.float32)
+    filled = start[1:] > start[:-1]
+    if filled.any():
+        out[filled] = np.minimum.reduceat(values[members], start[:-1][filled])
+    return out
 
 
 @functools.lru_cache(maxsize=8)

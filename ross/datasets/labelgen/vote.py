@@ -28,6 +28,8 @@ class VoxelMap:
             [0, 1)); the voxel's position is ``(ijk + offset) * voxel_m`` (its points' centroid).
         voxel_m: voxel edge length (m).
         tile_vox: tile edge in voxels (the query granularity); 0: no index, :meth:`near` returns all.
+        seen_us: optional ``(M, 2)`` int64 first and last time (us) a sweep saw the voxel
+            (:class:`~ross.datasets.labelgen.voxel_times.VoxelTimes`); None when not tracked.
     """
 
     ijk: np.ndarray
@@ -36,6 +38,7 @@ class VoxelMap:
     offset: np.ndarray
     voxel_m: float
     tile_vox: int = 64
+    seen_us: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self._tiles: dict[int, tuple[int, int]] | None = None
@@ -50,6 +53,8 @@ class VoxelMap:
         order = np.argsort(tile_key, kind="stable")
         self.ijk, self.label, self.support = self.ijk[order], self.label[order], self.support[order]
         self.offset = self.offset[order]
+        if self.seen_us is not None:
+            self.seen_us = self.seen_us[order]
         self._positions.clear()
         tile_key = tile_key[order]
         uniq, starts = np.unique(tile_key, return_index=True)

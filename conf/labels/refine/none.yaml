@@ -1,0 +1,2 @@
+# No refinement: the projected labels as they are (the default).
+kind: none
