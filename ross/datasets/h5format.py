@@ -6,9 +6,19 @@
 /valid      bool    (N, H, W)  True where lidar labels cover the pixel
 /pose       float64 (N, 4, 4)  T_world_radar at the scan's reference time
 /timestamp  int64   (N,)       scan reference time, us
-/truth      uint8   (N, H, W)  optional: true label of each pixel
+/truth      uint8   (N, H, W)  optional: true label of each pixel (digital-twin files)
+/age        float16 (N, H, W)  optional: seconds between the scan and the LIDAR observation behind each label
 attrs: format, version, sequence, resolution_m, size_px, taxonomy, config, ross_version
 ```
+
+``/age`` (optional, chunked (1, H, W) like the others): for each ``valid`` pixel, the time in seconds
+between the scan's reference time and the nearest LIDAR observation of what labelled it: 0 = seen
+during the scan's own time; larger = taken from the map accumulated earlier or later in the drive.
+It is NaN where the pixel is not ``valid`` (and may be NaN on a valid pixel whose age is unknown);
+never negative. float16 holds about three significant digits (0.03 s at 60 s, 0.5 s at 1000 s).
+Training can ignore labels older than ``data.max_age_s`` by it
+(:class:`~ross.datasets.radarseg.RadarSegDataset`). Both optional datasets belong to format version 1:
+files without them stay valid.
 
 :class:`SequenceWriter` appends scans one by one into a temporary file and renames it into
 place on success, so a killed run never leaves a file that looks complete.
@@ -41,7 +51,10 @@ DATASETS: dict[str, tuple[np.dtype, str]] = {
     "pose": (np.dtype(np.float64), "44"),
     "timestamp": (np.dtype(np.int64), ""),
 }
-OPTIONAL_DATASETS: dict[str, tuple[np.dtype, str]] = {"truth": (np.dtype(np.uint8), "HW")}
+OPTIONAL_DATASETS: dict[str, tuple[np.dtype, str]] = {
+    "truth": (np.dtype(np.uint8), "HW"),
+    "age": (np.dtype(np.float16), "HW"),
+}
 
 
 def _scan_shape(kind: str, size_px: int) -> tuple[int, ...]:
@@ -59,6 +72,7 @@ class SequenceInfo:
     resolution_m: float
     has_truth: bool
     config: dict[str, Any]
+    has_age: bool = False
 
 
 class SequenceWriter:
@@ -67,16 +81,22 @@ class SequenceWriter:
     Use as a context manager::
 
         with SequenceWriter(path, sequence="seq00", size_px=256, resolution_m=0.25,
-                            config=cfg, with_truth=True) as w:
-            w.append(radar=..., label=..., valid=..., pose=..., timestamp_us=..., truth=...)
+                            config=cfg, with_truth=True, with_age=True) as w:
+            w.append(radar=..., label=..., valid=..., pose=..., timestamp_us=..., truth=..., age=...)
+
+    ``with_truth`` / ``with_age`` create the optional ``/truth`` / ``/age`` datasets; each
+    :meth:`append` must then pass that array, and may not pass it otherwise.
     """
 
     def __init__(self, path: str | Path, *, sequence: str, size_px: int, resolution_m: float,
-                 config: dict[str, Any] | None = None, with_truth: bool = False) -> None:
+                 config: dict[str, Any] | None = None, with_truth: bool = False, with_age: bool = False) -> None:
         self.path = Path(path)
         self.tmp_path = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         self.size_px = int(size_px)
         self.with_truth = with_truth
+        self.with_age = with_age
+        #: the optional datasets this writer creates
+        self.optional = [name for name, on in (("truth", with_truth), ("age", with_age)) if on]
         self.count = 0
         self._attrs = {
             "format": FORMAT,
@@ -94,8 +114,7 @@ class SequenceWriter:
         make_dir(self.path.parent, "HDF5 folder")
         f = h5py.File(self.tmp_path, "w")
         specs = dict(DATASETS)
-        if self.with_truth:
-            specs.update(OPTIONAL_DATASETS)
+        specs.update({name: OPTIONAL_DATASETS[name] for name in self.optional})
         for name, (dtype, kind) in specs.items():
             shape = _scan_shape(kind, self.size_px)
             chunks = (1, *shape) if shape else (1024,)
@@ -105,22 +124,33 @@ class SequenceWriter:
         return self
 
     def append(self, *, radar: np.ndarray, label: np.ndarray, valid: np.ndarray, pose: np.ndarray,
-               timestamp_us: int, truth: np.ndarray | None = None) -> None:
-        """Append one scan (arrays of the per-scan shapes of DESIGN §4)."""
+               timestamp_us: int, truth: np.ndarray | None = None, age: np.ndarray | None = None) -> None:
+        """Append one scan (arrays of the per-scan shapes of DESIGN §4; ``age`` as the module docstring says)."""
         assert self._file is not None, "use SequenceWriter as a context manager"
         values = {"radar": radar, "label": label, "valid": valid, "pose": pose, "timestamp": timestamp_us}
-        if self.with_truth:
-            if truth is None:
-                raise ValueError("this writer was opened with_truth=True: pass truth")
-            values["truth"] = truth
+        values.update(self._optional_values({"truth": truth, "age": age}))
         for name, value in values.items():
             ds = self._file[name]
             value = np.asarray(value)
             if value.shape != ds.shape[1:]:
                 raise ValueError(f"{name}: shape {value.shape}, expected {ds.shape[1:]}")
+        if self.with_age:
+            check_age(np.asarray(values["age"]), np.asarray(valid, dtype=bool))
+        for name, value in values.items():
+            ds = self._file[name]
             ds.resize(self.count + 1, axis=0)
-            ds[self.count] = value.astype(ds.dtype, copy=False)
+            ds[self.count] = np.asarray(value).astype(ds.dtype, copy=False)
         self.count += 1
+
+    def _optional_values(self, given: dict[str, np.ndarray | None]) -> dict[str, np.ndarray]:
+        """The optional arrays this writer stores; error for one it needs and lacks, or one it would drop."""
+        for name, value in given.items():
+            if name in self.optional and value is None:
+                raise ValueError(f"this writer was opened with_{name}=True: pass {name}")
+            if name not in self.optional and value is not None:
+                raise ValueError(f"{name} given, but this writer was opened without with_{name}=True: "
+                                 f"it would not be written")
+        return {name: given[name] for name in self.optional}
 
     def __exit__(self, exc_type, exc, tb) -> None:
         assert self._file is not None
@@ -130,6 +160,14 @@ class SequenceWriter:
             os.replace(self.tmp_path, self.path)
         else:
             self.tmp_path.unlink(missing_ok=True)
+
+
+def check_age(age: np.ndarray, valid: np.ndarray) -> None:
+    """Raise ValueError unless ``age (H, W)`` is NaN where ``valid`` is False and nowhere negative."""
+    if not np.isnan(age[~valid]).all():
+        raise ValueError("age: not NaN at a pixel that is not valid (NaN marks pixels without a label)")
+    if (age < 0).any():
+        raise ValueError(f"age: negative values (min {np.nanmin(age)}): the age is a time difference in seconds, >= 0")
 
 
 def validate_sequence_file(path: str | Path) -> SequenceInfo:
@@ -184,4 +222,5 @@ def validate_sequence_file(path: str | Path) -> SequenceInfo:
             resolution_m=float(f.attrs["resolution_m"]),
             has_truth="truth" in f,
             config=config,
+            has_age="age" in f,
         )
