@@ -126,6 +126,8 @@ def write_sequence(
     poses: np.ndarray | None = None,
     timestamps_us: np.ndarray | None = None,
     with_truth: bool = False,
+    truth: np.ndarray | None = None,
+    age: np.ndarray | None = None,
     config: Mapping | None = None,
 ) -> Path:
     """Write one sequence file and return its path.
@@ -133,7 +135,8 @@ def write_sequence(
     ``path`` is the file (``*.h5``) or a folder (then ``<folder>/<name>.h5``). Arrays not
     given are random: ``radar (n, S, S) uint16`` in 0..65535, ``labels (n, S, S) uint8`` from
     :data:`DEFAULT_LABEL_IDS`, ``valid`` ~90 % True, ``poses`` from :func:`straight_poses`,
-    timestamps 250 ms apart from 1.7e15 us.
+    timestamps 250 ms apart from 1.7e15 us. ``with_truth`` writes the labels as ``/truth`` too, or
+    ``truth (n, S, S) uint8`` when given; ``age (n, S, S)`` (seconds, NaN where not valid) writes ``/age``.
     """
     path = Path(path)
     if path.suffix != ".h5":
@@ -153,11 +156,15 @@ def write_sequence(
         poses = straight_poses(n)
     if timestamps_us is None:
         timestamps_us = 1_700_000_000_000_000 + 250_000 * np.arange(n, dtype=np.int64)
+    if with_truth and truth is None:
+        truth = labels
     with SequenceWriter(path, sequence=name, size_px=size_px, resolution_m=resolution_m,
-                        config=dict(config or {"fixture": True, "seed": seed}), with_truth=with_truth) as w:
+                        config=dict(config or {"fixture": True, "seed": seed}), with_truth=truth is not None,
+                        with_age=age is not None) as w:
         for k in range(n):
             w.append(radar=radar[k], label=labels[k], valid=valid[k], pose=poses[k],
-                     timestamp_us=int(timestamps_us[k]), truth=labels[k] if with_truth else None)
+                     timestamp_us=int(timestamps_us[k]), truth=None if truth is None else truth[k],
+                     age=None if age is None else age[k])
     return path
 
 

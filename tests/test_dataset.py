@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import torch
 from h5_fixtures import straight_poses, write_sequence
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, default_collate
 
 from ross.datasets.radarseg import RadarSegDataset, class_pixel_counts, power_histogram
-from ross.datasets.transforms import BevAugment, Normalization, histogram_stats, pixel_warp, planar
+from ross.datasets.transforms import BevAugment, Normalization, histogram_stats, pixel_warp, planar, warp_label
 from ross.errors import RossConfigError, RossDataError
 from ross.geometry import se2
 from ross.sensors.navtech import grid_coordinates, xy_to_pixel
@@ -440,3 +440,102 @@ def test_uint8_mask_option_holds_the_same_ids(tmp_path: Path) -> None:
     assert narrow.dtype == torch.uint8 and torch.equal(narrow.long(), wide)
     with pytest.raises(RossConfigError, match="mask_dtype"):
         make_ds(path, mask_dtype=torch.float32)
+
+
+# ----------------------------------------------------------------------------- mask targets: /age, /truth
+
+MAX_AGE_S = 2.0
+#: ages (s) of the 8 column bands of a scan: the limit itself is kept, the next float16 above it is not
+AGE_BANDS = (0.0, 1.0, MAX_AGE_S, 2.001953125, 7.5, np.nan, 0.5, MAX_AGE_S)
+
+
+def step_masks(ds: RadarSegDataset, items: list[int]) -> np.ndarray:
+    """``(B, H, W)`` masks of samples ``items`` as the training step sees them, through ``ds``'s transform path."""
+    batch = default_collate([ds[i] for i in items])
+    if ds.transform_on == "device":
+        batch = ds.device_transform()(batch)
+    return batch["mask"].numpy()
+
+
+def aged_sequence(tmp_path: Path, n: int = 2) -> tuple[Path, np.ndarray]:
+    """A sequence with ``/age`` in column bands (:data:`AGE_BANDS`, mirrored in odd scans), NaN on its
+    invalid top rows; returns it and the mask ``max_age_s=MAX_AGE_S`` must give."""
+    labels = np.full((n, SIZE, SIZE), 3, dtype=np.uint8)  # grass -> ground
+    labels[:, :, SIZE // 2 :] = 19  # bush -> bushes
+    valid = np.ones((n, SIZE, SIZE), dtype=bool)
+    valid[:, :4] = False
+    age = np.repeat(np.asarray(AGE_BANDS), SIZE // len(AGE_BANDS))[None, None, :].repeat(SIZE, 1).repeat(n, 0)
+    age[1::2] = age[1::2, :, ::-1]
+    age[~valid] = np.nan
+    path = write_sequence(tmp_path, "aged", n=n, labels=labels, valid=valid, age=age)
+    fresh = valid & (age <= MAX_AGE_S)  # NaN compares False: unknown ages are not fresh
+    return path, np.where(fresh, REMAP[labels], 255).astype(np.uint8)
+
+
+@pytest.mark.parametrize("transform_on", ["cpu", "device"])
+def test_max_age_ignores_exactly_the_labels_older_than_it_and_the_nan_ones(tmp_path: Path, transform_on: str) -> None:
+    path, expected = aged_sequence(tmp_path)
+    aged = make_ds(path, max_age_s=MAX_AGE_S, transform_on=transform_on, mask_dtype=torch.uint8)
+    got = step_masks(aged, [0, 1])
+    np.testing.assert_array_equal(got, expected)
+    assert (got[:, 4:] == 255).any(axis=(1, 2)).all() and (got[:, 4:] != 255).any(axis=(1, 2)).all()
+    plain = step_masks(make_ds(path, transform_on=transform_on, mask_dtype=torch.uint8), [0, 1])
+    assert (plain[:, 4:] != 255).all()  # without the limit every valid pixel keeps its label
+
+
+def test_max_age_masks_the_same_pixels_on_both_transform_paths_under_augmentation(tmp_path: Path) -> None:
+    path, expected = aged_sequence(tmp_path)
+    quarter = FixedAugment(rot(math.pi / 2))  # whole-pixel turn: both paths' nearest picks agree exactly
+    cpu = make_ds(path, max_age_s=MAX_AGE_S, augment=quarter, mask_dtype=torch.uint8)
+    dev = make_ds(path, max_age_s=MAX_AGE_S, augment=quarter, mask_dtype=torch.uint8, transform_on="device")
+    got_cpu, got_dev = step_masks(cpu, [0, 1]), step_masks(dev, [0, 1])
+    np.testing.assert_array_equal(got_cpu, got_dev)
+    M = pixel_warp(quarter.S, SIZE, RES)
+    turned = np.stack([warp_label(m, M) for m in expected])
+    assert not np.array_equal(turned, expected)
+    np.testing.assert_array_equal(got_cpu, turned)  # the age-masked label, turned with the image
+
+
+def test_max_age_needs_the_age_channel_and_a_number(tmp_path: Path) -> None:
+    path = write_sequence(tmp_path, "noage", n=2)
+    with pytest.raises(RossDataError, match=r"noage\.h5: no /age dataset.*max_age_s=2\.0.*regenerate its labels"):
+        make_ds(path, max_age_s=MAX_AGE_S)
+    for bad in (-1.0, "old", float("nan")):
+        with pytest.raises(RossConfigError, match="data.max_age_s"):
+            make_ds(path, max_age_s=bad)
+    assert make_ds(path).max_age_s is None  # files without /age still train without the limit
+
+
+@pytest.mark.parametrize("transform_on", ["cpu", "device"])
+def test_target_truth_reads_the_truth_with_void_ignored(tmp_path: Path, transform_on: str) -> None:
+    n = 2
+    labels = np.full((n, SIZE, SIZE), 3, dtype=np.uint8)  # the generated labels: grass everywhere
+    truth = np.full((n, SIZE, SIZE), 19, dtype=np.uint8)  # the truth: bush ...
+    truth[:, :, :16] = 4   # ... tree -> obstacles
+    truth[:, :, 16:24] = 0  # ... void: never a label, even where the classes map it
+    truth[1, 40:] = 3  # scan 1 differs: grass at the bottom
+    valid = np.zeros((n, SIZE, SIZE), dtype=bool)  # the labels cover nothing: /valid is not the truth's
+    path = write_sequence(tmp_path, "twin", n=n, labels=labels, valid=valid, truth=truth)
+    remap = build_remap(["ground", "bushes", "obstacles"],
+                        {"ground": (*GROUND, "void"), "bushes": BUSHES, "obstacles": OBSTACLES})
+    ds = RadarSegDataset([path], frames=1, remap=remap, normalization="linear", target="truth",
+                         max_age_s=MAX_AGE_S, transform_on=transform_on, mask_dtype=torch.uint8)
+    assert ds.max_age_s is None  # the truth has no age: the limit does not apply (nor need /age)
+    got = step_masks(ds, [0, 1])
+    np.testing.assert_array_equal(got, np.where(truth == 0, 255, remap[truth]))
+    assert set(np.unique(got[1]).tolist()) == {0, 1, 2, 255}
+    labelled = RadarSegDataset([path], frames=1, remap=remap, normalization="linear", mask_dtype=torch.uint8)
+    assert (step_masks(labelled, [0]) == 255).all()  # target=label (the default) still reads /label + /valid
+
+
+def test_target_truth_needs_the_truth(tmp_path: Path) -> None:
+    path = write_sequence(tmp_path, "real", n=2)
+    with pytest.raises(RossDataError, match=r"real\.h5: no /truth dataset.*target=truth"):
+        make_ds(path, target="truth")
+    with pytest.raises(RossConfigError, match="target='lidar'"):
+        make_ds(path, target="lidar")
+    truth = np.full((2, SIZE, SIZE), 3, dtype=np.uint8)
+    truth[1, 3, 3] = 2  # RELLIS-3D has no id 2
+    bad = write_sequence(tmp_path, "badtruth", n=2, truth=truth)
+    with pytest.raises(RossDataError, match=r"badtruth\.h5: /truth.*\[2\]"):
+        make_ds(bad, target="truth")

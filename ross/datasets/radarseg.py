@@ -15,6 +15,18 @@ With ``transform_on="device"`` a sample is raw instead, ``{"raw": uint16 (C, H, 
 :meth:`RadarSegDataset.device_transform` (:class:`~ross.datasets.device_transform.DeviceTransform`)
 completes a collated batch of them, on whatever device it is, into the CPU path's batch.
 
+What the mask is made of (``target``, ``max_age_s``):
+
+* ``target="label"`` (default): the generated ``/label``, 255 where ``/valid`` is False; with
+  ``max_age_s`` set, also 255 where ``/age`` (DESIGN §4, :mod:`ross.datasets.h5format`) is larger than
+  ``max_age_s`` seconds or NaN, i.e. where the label came from LIDAR seen too long before or after the
+  scan (a file without ``/age`` is then refused: regenerate its labels with the age channel).
+* ``target="truth"``: the digital twin's ``/truth`` (its true label of each pixel), 255 where it is
+  void (RELLIS id 0), for evaluating against the truth; ``/valid`` and ``max_age_s`` do not apply, and
+  a file without ``/truth`` is refused.
+
+Both transform paths (``cpu``, ``device``) start from this one un-warped mask.
+
 First scans of a sequence (``first_frames``), where ``t - k < 0``:
 
 * ``replicate`` (default): use the earliest scan (index 0), warped by its own relative pose,
@@ -24,7 +36,7 @@ First scans of a sequence (``first_frames``), where ``t - k < 0``:
 * ``skip``: the first ``frames - 1`` scans of each sequence are not samples.
 
 Files are validated once at construction (:func:`~ross.datasets.h5format.validate_sequence_file`),
-their poses read, and their whole ``/label`` dataset checked for ids RELLIS-3D does not have
+their poses read, and their whole target dataset (``/label`` or ``/truth``) checked for ids RELLIS-3D does not have
 (chunked 256-bin histogram; cached per file path, size and mtime within a process). HDF5 handles are
 opened lazily in the process that reads (re-opened after a fork), so the dataset pickles
 into DataLoader workers. A sample asked for as ``(index, augment_seed)`` (the training loader's
@@ -52,6 +64,7 @@ from ross.datasets.transforms import (
     BevAugment,
     Normalization,
     channel_warps,
+    fresh_pixels,
     label_mask,
     normalize_and_warp,
     warp_label,
@@ -61,8 +74,10 @@ from ross.taxonomy import IGNORE_INDEX, check_rellis_ids
 
 FIRST_FRAMES = ("replicate", "zeros", "skip")
 TRANSFORM_ON = ("cpu", "device")
+#: what a sample's mask is made of: the generated labels, or the digital twin's truth
+TARGETS = ("label", "truth")
 _CHUNK_SCANS = 32
-_LABEL_CHECKED: dict[tuple[str, int, int], None] = {}
+_LABEL_CHECKED: dict[tuple[str, int, int, str], None] = {}
 
 
 def count_uint8(values: np.ndarray) -> np.ndarray:
@@ -81,23 +96,53 @@ def _file_key(path: Path) -> tuple[str, int, int]:
     return (str(path.resolve()), st.st_size, st.st_mtime_ns)
 
 
-def check_label_ids(path: Path) -> None:
-    """Raise :class:`RossDataError` naming ``path`` if its ``/label`` holds a non-RELLIS-3D id.
+def check_label_ids(path: Path, dataset: str = "label") -> None:
+    """Raise :class:`RossDataError` naming ``path`` if its ``/<dataset>`` (``label`` or ``truth``) holds a
+    non-RELLIS-3D id.
 
     Reads the whole dataset in chunks of scans (a 256-bin histogram); remembered per
-    (path, size, mtime) for the rest of the process.
+    (path, size, mtime, dataset) for the rest of the process.
     """
     path = Path(path)
-    key = _file_key(path)
+    key = (*_file_key(path), dataset)
     if key in _LABEL_CHECKED:
         return
     counts = np.zeros(256, dtype=np.int64)
     with h5py.File(path, "r") as f:
-        ds = f["label"]
+        ds = f[dataset]
         for lo in range(0, ds.shape[0], _CHUNK_SCANS):
             counts += count_uint8(ds[lo : lo + _CHUNK_SCANS])
-    check_rellis_ids(np.flatnonzero(counts), f"{path}: /label")
+    check_rellis_ids(np.flatnonzero(counts), f"{path}: /{dataset}")
     _LABEL_CHECKED[key] = None
+
+
+def check_target_datasets(info: SequenceInfo, target: str, max_age_s: float | None) -> None:
+    """Raise :class:`RossDataError` naming the file if it lacks the optional dataset ``target`` /
+    ``max_age_s`` needs (``/truth`` for ``target="truth"``, ``/age`` for ``max_age_s`` on labels)."""
+    if target == "truth" and not info.has_truth:
+        raise RossDataError(
+            f"{info.path}: no /truth dataset, needed to evaluate against the truth (target=truth, "
+            "data.target / data.eval_target): only digital-twin files carry it; use target=label for this file"
+        )
+    if target == "label" and max_age_s is not None and not info.has_age:
+        raise RossDataError(
+            f"{info.path}: no /age dataset, needed by data.max_age_s={max_age_s}: the file was labelled "
+            "without the age channel; regenerate its labels with the age channel (ross labels), "
+            "or set data.max_age_s=null"
+        )
+
+
+def _check_max_age(max_age_s: float | None) -> float | None:
+    """``max_age_s`` as a float, or None; :class:`RossConfigError` unless a number >= 0."""
+    if max_age_s is None:
+        return None
+    try:
+        value = float(max_age_s)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not value >= 0:
+        raise RossConfigError(f"data.max_age_s={max_age_s!r}; expected seconds >= 0, or null (no age limit)")
+    return value
 
 
 def read_poses(info: SequenceInfo) -> np.ndarray:
@@ -126,6 +171,9 @@ class RadarSegDataset(Dataset):
             through DataLoader workers' shared memory; the consumer then calls ``.long()``). In
             ``transform_on="device"`` samples the mask is uint8; the device transform returns this dtype.
         transform_on: ``cpu`` (finished samples) or ``device`` (raw samples, see the module docstring).
+        target: ``label`` (the generated labels) or ``truth`` (the twin's ``/truth``; see the module docstring).
+        max_age_s: ignore labels whose ``/age`` is above this many seconds, or NaN; None: no limit.
+            Not applied to ``target="truth"``.
     """
 
     def __init__(
@@ -140,6 +188,8 @@ class RadarSegDataset(Dataset):
         first_frames: str = "replicate",
         mask_dtype: torch.dtype = torch.int64,
         transform_on: str = "cpu",
+        target: str = "label",
+        max_age_s: float | None = None,
     ) -> None:
         if int(frames) < 1 or int(frames) != frames:
             raise RossConfigError(f"input.frames={frames!r}; expected a positive integer (1 = ch1, 3 = ch3)")
@@ -160,7 +210,12 @@ class RadarSegDataset(Dataset):
             raise RossConfigError(f"mask_dtype={mask_dtype!r}; expected torch.int64 or torch.uint8")
         if transform_on not in TRANSFORM_ON:
             raise RossConfigError(f"data.transform_on={transform_on!r}; expected one of {TRANSFORM_ON}")
+        if target not in TARGETS:
+            raise RossConfigError(f"target={target!r}; expected one of {TARGETS}")
 
+        self.target = target
+        max_age_s = _check_max_age(max_age_s)
+        self.max_age_s = max_age_s if target == "label" else None  # the truth has no age
         self.mask_dtype = mask_dtype
         self.transform_on = transform_on
         self.frames = int(frames)
@@ -182,14 +237,15 @@ class RadarSegDataset(Dataset):
         self.size_px = first.size_px
         self.resolution_m = first.resolution_m
         for info in self.infos:
-            check_label_ids(info.path)
+            check_target_datasets(info, self.target, self.max_age_s)
+            check_label_ids(info.path, self.target)
         self.poses = [read_poses(info) for info in self.infos]
 
         start = self.frames - 1 if first_frames == "skip" else 0
         per_file = [np.arange(start, info.num_scans, dtype=np.int64) for info in self.infos]
         self._file_idx = np.concatenate([np.full(len(s), i, dtype=np.int64) for i, s in enumerate(per_file)])
         self._scan_idx = np.concatenate(per_file) if per_file else np.zeros(0, dtype=np.int64)
-        self._handles: dict[int, tuple[h5py.File, h5py.Dataset, h5py.Dataset, h5py.Dataset]] = {}
+        self._handles: dict[int, tuple[h5py.File, dict[str, h5py.Dataset]]] = {}
         self._pid: int | None = None
         self._rng: np.random.Generator | None = None
 
@@ -207,7 +263,8 @@ class RadarSegDataset(Dataset):
             self._rng = None
             self._pid = pid
 
-    def _datasets(self, file_idx: int) -> tuple[h5py.Dataset, h5py.Dataset, h5py.Dataset]:
+    def _dataset(self, file_idx: int, name: str) -> h5py.Dataset:
+        """Dataset ``/<name>`` of file ``file_idx``, opened once per process."""
         self._check_process()
         h = self._handles.get(file_idx)
         if h is None:
@@ -216,9 +273,26 @@ class RadarSegDataset(Dataset):
                 f = h5py.File(path, "r")
             except OSError as e:
                 raise RossDataError(f"{path}: cannot open HDF5 file ({e})") from None
-            h = (f, f["radar"], f["label"], f["valid"])
+            h = (f, {})
             self._handles[file_idx] = h
-        return h[1], h[2], h[3]
+        if name not in h[1]:
+            h[1][name] = h[0][name]
+        return h[1][name]
+
+    def _datasets(self, file_idx: int) -> tuple[h5py.Dataset, h5py.Dataset, h5py.Dataset]:
+        """``/radar``, ``/label``, ``/valid`` of file ``file_idx``."""
+        return self._dataset(file_idx, "radar"), self._dataset(file_idx, "label"), self._dataset(file_idx, "valid")
+
+    def scan_mask(self, file_idx: int, t: int) -> np.ndarray:
+        """``(H, W) uint8`` un-warped mask of scan ``t`` of file ``file_idx``: training ids, 255 where the
+        target has no label (see the module docstring: ``target``, ``max_age_s``)."""
+        if self.target == "truth":
+            truth = self._dataset(file_idx, "truth")[t]
+            return label_mask(truth, truth != 0, self.remap)
+        valid = self._dataset(file_idx, "valid")[t]
+        if self.max_age_s is not None:
+            valid = valid & fresh_pixels(self._dataset(file_idx, "age")[t], self.max_age_s)
+        return label_mask(self._dataset(file_idx, "label")[t], valid, self.remap)
 
     def rng(self) -> np.random.Generator:
         """This process's augmentation generator, seeded with ``torch.initial_seed()``."""
@@ -269,14 +343,14 @@ class RadarSegDataset(Dataset):
         if not -len(self) <= i < len(self):
             raise IndexError(f"sample {i} out of range for {len(self)} samples")
         fi, t = int(self._file_idx[i]), int(self._scan_idx[i])
-        radar, label, valid = self._datasets(fi)
+        radar = self._dataset(fi, "radar")
         sources = self.source_scans(t)
         warps = channel_warps(self.poses[fi], t, sources, self.augmentation(augment_seed), self.size_px,
                               self.resolution_m)
         lo = min(s for s in sources if s is not None)
         block = radar[lo : t + 1]  # (t + 1 - lo, H, W) uint16: one read for all channels
         channels = [None if s is None else block[s - lo] for s in sources]
-        mask = label_mask(label[t], valid[t], self.remap)
+        mask = self.scan_mask(fi, t)
         sample: dict[str, Any] = {"sequence": self.infos[fi].sequence, "index": t}
         if self.transform_on == "device":
             sample.update(raw=torch.from_numpy(stack_channels(channels, self.size_px)), mask=torch.from_numpy(mask),

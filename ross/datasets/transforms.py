@@ -230,6 +230,14 @@ def label_mask(label: np.ndarray, valid: np.ndarray, remap: np.ndarray) -> np.nd
     return cv2.max(cv2.LUT(label, remap), invalid)
 
 
+def fresh_pixels(age: np.ndarray, max_age_s: float) -> np.ndarray:
+    """``(H, W) bool``: where a label's ``age`` (seconds, float16 ``/age``) is at most ``max_age_s``.
+
+    NaN (no label, or an unknown age) is never fresh. Compared in float32.
+    """
+    return np.asarray(age, dtype=np.float32) <= np.float32(max_age_s)
+
+
 def warp_label(mask: np.ndarray, M: np.ndarray) -> np.ndarray:
     """``mask (H, W) uint8`` resampled by the pixel warp ``M (2, 3)``: nearest, 255 from outside the grid."""
     if is_identity(M):
