@@ -225,3 +225,73 @@ def test_workers_are_persistent(root: Path) -> None:
     assert loader.persistent_workers
     batches = [b["image"] for b in loader]
     assert torch.cat(batches).shape == (4, 1, 64, 64)
+
+
+# ----------------------------------------------------------------------------- mask targets
+
+
+def twin_root(tmp_path: Path, with_age: bool = True) -> Path:
+    """Sequences a, b (train) and c (val) whose /truth differs from /label: the labels are all grass
+    (ground), the truth bush (bushes) with a void band, and /age (when ``with_age``) 0 s left, 9 s right."""
+    root = tmp_path / "twin"
+    for seed, name in enumerate("abc"):
+        labels = np.full((2, 64, 64), 3, dtype=np.uint8)
+        truth = np.full((2, 64, 64), 19, dtype=np.uint8)
+        truth[:, :, :8] = 0
+        valid = np.random.default_rng(seed).random((2, 64, 64)) < 0.9
+        age = np.where(np.arange(64) < 32, 0.0, 9.0)[None, None, :].repeat(64, 1).repeat(2, 0)
+        age[~valid] = np.nan
+        write_sequence(root, name, n=2, seed=seed, labels=labels, valid=valid, truth=truth,
+                       age=age if with_age else None)
+    (root / "splits.yaml").write_text(yaml.safe_dump({"train": ["a", "b"], "val": ["c"]}))
+    return root
+
+
+def test_eval_target_reaches_the_val_and_test_splits_but_not_the_train_one(tmp_path: Path) -> None:
+    root = twin_root(tmp_path)
+    dm = make_dm(root, eval_target="truth")
+    dm.setup(None)
+    assert {k: ds.target for k, ds in dm.datasets.items()} == {"train": "label", "val": "truth", "test": "truth"}
+    train = next(iter(dm.dataloader("train", shuffle=False)))["mask"]
+    val = next(iter(dm.val_dataloader()))["mask"]
+    assert set(torch.unique(train).tolist()) == {0, 255}  # grass -> ground, 255 where not valid
+    assert (val[:, :, :8] == 255).all() and (val[:, :, 8:] == 1).all()  # the truth: void ignored, bush
+    everywhere = make_dm(root, target="truth")
+    everywhere.setup("fit")
+    assert everywhere.datasets["train"].target == everywhere.datasets["val"].target == "truth"
+
+
+def test_targets_and_age_leave_class_weights_and_the_inference_record_alone(tmp_path: Path) -> None:
+    root = twin_root(tmp_path)
+    plain = make_dm(root)
+    for other in (make_dm(root, eval_target="truth"), make_dm(root, target="truth"), make_dm(root, max_age_s=1.0)):
+        assert other.class_frequencies() == pytest.approx(plain.class_frequencies())  # the training /label
+        assert other.inference_config() == plain.inference_config()
+    assert plain.class_frequencies() == pytest.approx([1.0, 0.0, 0.0])  # all grass: not the truth's bushes
+
+
+def test_max_age_reaches_every_split_and_needs_the_age_channel(tmp_path: Path) -> None:
+    dm = make_dm(twin_root(tmp_path), max_age_s=1.0, eval_target="truth")
+    dm.setup("fit")
+    assert dm.datasets["train"].max_age_s == 1.0 and dm.datasets["val"].max_age_s is None  # truth has no age
+    mask = next(iter(dm.dataloader("train", shuffle=False)))["mask"]
+    assert (mask[:, :, 32:] == 255).all() and (mask[:, :, :32] == 0).any()  # the 9 s old half is ignored
+    old = make_dm(twin_root(tmp_path / "old", with_age=False), max_age_s=1.0)
+    with pytest.raises(RossDataError, match=r"a\.h5: no /age dataset.*regenerate its labels with the age channel"):
+        old.setup("fit")
+
+
+@pytest.mark.parametrize("kw, key", [({"target": "lidar"}, "data.target"), ({"eval_target": "gt"}, "data.eval_target"),
+                                     ({"max_age_s": -1}, "data.max_age_s")])
+def test_bad_target_and_age_settings_are_config_errors(root: Path, kw: dict, key: str) -> None:
+    with pytest.raises(RossConfigError, match=key):
+        make_dm(root, **kw)
+
+
+def test_hydra_keys_of_the_mask_targets(tmp_path: Path, root: Path) -> None:
+    from hydra.utils import instantiate
+
+    default = instantiate(_compose(tmp_path, [f"data.root={root}"]).data)
+    assert (default.target, default.eval_target, default.max_age_s) == ("label", None, None)
+    given = instantiate(_compose(tmp_path, [f"data.root={root}", "data.eval_target=truth", "data.max_age_s=1.5"]).data)
+    assert (given.target, given.eval_target, given.max_age_s) == ("label", "truth", 1.5)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import h5py
@@ -74,6 +75,24 @@ def test_eval_with_the_device_transform_equals_the_cpu_path(trained: tuple[Path,
     assert docs[0]["split"] == docs[1]["split"] == split
     assert docs[0]["confusion_matrix"] == docs[1]["confusion_matrix"]
     assert np.sum(docs[0]["confusion_matrix"]) == labelled_pixels(data, "seq02", "cls3")
+
+
+def test_eval_target_truth_scores_against_the_truth(trained: tuple[Path, Path, Path], tmp_path: Path) -> None:
+    """``data.eval_target=truth``: the confusion matrix counts the truth's pixels (bush, void ignored),
+    not the generated labels'."""
+    data, _, ckpt = trained
+    twin = tmp_path / "twin"
+    shutil.copytree(data, twin)
+    with h5py.File(twin / "seq02.h5", "a") as f:
+        truth = np.full(f["label"].shape, 19, dtype=np.uint8)  # bush everywhere ...
+        truth[:, :, :10] = 0  # ... but a void band
+        f.create_dataset("truth", data=truth, chunks=(1, *truth.shape[1:]))
+    cfg = compose_run("eval", tmp_path / "run", [f"data.root={twin}", f"ckpt_path={ckpt}", "split=val",
+                                                 "data.eval_target=truth", *EVAL_OVERRIDES])
+    evaluate(cfg)
+    cm = np.array(json.loads((tmp_path / "run" / "results.json").read_text())["confusion_matrix"])
+    assert cm.sum() == np.count_nonzero(truth) != labelled_pixels(data, "seq02", "cls3")
+    assert cm[1].sum() == cm.sum()  # every pixel's true class is bushes
 
 
 def test_checkpoint_with_other_classes_is_refused(trained: tuple[Path, Path, Path], tmp_path: Path) -> None:

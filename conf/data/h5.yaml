@@ -14,6 +14,16 @@ pin_memory: false
 # hand over raw uint16 scans + warps; the data module's on_after_batch_transfer finishes the batch on
 # the model's device) | auto (device on an accelerator, cpu on the CPU). benchmarks/README.md "Loader throughput".
 transform_on: auto
+# What the masks are made of: label (the generated /label, 255 where not /valid) | truth (a digital-twin
+# file's /truth, 255 where void). target: every split; eval_target (null = target): the val and test
+# splits, e.g. data.eval_target=truth trains on the generated labels and reports val/test metrics
+# against the twin's truth (train.py and eval.py). Class weights always count the training /label.
+target: label
+eval_target: null
+# Ignore labels whose /age (seconds between the scan and the LIDAR observation behind the label) is
+# above this, or unknown (NaN); null: no limit. Needs files labelled with the age channel; not applied
+# to target=truth.
+max_age_s: null
 seed: ${oc.select:seed,0}
 input: ${input}
 classes: ${classes}

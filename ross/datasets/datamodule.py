@@ -14,6 +14,14 @@ the model's device, :mod:`ross.datasets.device_transform`), or ``auto`` (the def
 when the trainer's device is an accelerator, ``cpu`` when it is the CPU, where the batched
 transform costs more than the workers' cv2 path; benchmarks/README.md "Loader throughput").
 Either way the step sees ``{"image": float32 (B, C, H, W), "mask": uint8 (B, H, W), ...}``.
+
+What the masks are made of (:class:`~ross.datasets.radarseg.RadarSegDataset`'s ``target`` and
+``max_age_s``): ``target`` (``label``, the generated labels, or ``truth``, a twin file's ``/truth``) for
+every split, ``eval_target`` (when set) instead for the val and test splits, so a run trains on the
+generated labels and validates/tests against the truth; ``max_age_s`` ignores labels whose ``/age`` is
+above it (on every split whose target is ``label``). Class frequencies always count the training
+split's ``/label`` and ``/valid``, and :meth:`RadarSegDataModule.inference_config` (what a checkpoint
+records for ``ross predict``) does not depend on these settings.
 """
 
 from __future__ import annotations
@@ -30,8 +38,10 @@ from torch.utils.data import DataLoader
 
 from ross.datasets.device_transform import DeviceTransform, is_raw_batch
 from ross.datasets.radarseg import (
+    TARGETS,
     TRANSFORM_ON,
     RadarSegDataset,
+    check_max_age,
     class_pixel_counts,
     power_histogram,
 )
@@ -46,6 +56,13 @@ HOW_TO_MAKE = (
     "make them with `ross sim OUT` (digital twin) and `ross labels ...` (label generation), "
     "or set data.generate so that prepare_data() builds them"
 )
+
+
+def _check_target(key: str, target: Any) -> str:
+    """``target`` if it is one of :data:`~ross.datasets.radarseg.TARGETS`, else :class:`RossConfigError`."""
+    if target not in TARGETS:
+        raise RossConfigError(f"{key}={target!r}; expected one of {TARGETS}")
+    return str(target)
 
 
 def _plain(node: Any) -> Any:
@@ -71,6 +88,9 @@ class RadarSegDataModule(L.LightningDataModule):
         seed: seeds the training loader's shuffling and its workers' augmentation.
         stats_scans: at most this many evenly spaced training scans for standardisation stats.
         transform_on: ``auto``, ``cpu`` or ``device`` (see the module docstring).
+        target: ``label`` or ``truth``: what every split's masks are made of (see the module docstring).
+        eval_target: null (= ``target``), or ``label`` / ``truth`` for the val and test splits.
+        max_age_s: ignore labels older than this many seconds (``/age``); null: no limit.
     """
 
     def __init__(
@@ -88,6 +108,9 @@ class RadarSegDataModule(L.LightningDataModule):
         seed: int = 0,
         stats_scans: int = 256,
         transform_on: str = "auto",
+        target: str = "label",
+        eval_target: str | None = None,
+        max_age_s: float | None = None,
     ) -> None:
         super().__init__()
         if root is None or str(root) in ("", "???"):
@@ -124,6 +147,9 @@ class RadarSegDataModule(L.LightningDataModule):
         if transform_on not in ("auto", *TRANSFORM_ON):
             raise RossConfigError(f"data.transform_on={transform_on!r}; expected one of {('auto', *TRANSFORM_ON)}")
         self.transform_on = str(transform_on)
+        self.target = _check_target("data.target", target)
+        self.eval_target = None if eval_target is None else _check_target("data.eval_target", eval_target)
+        self.max_age_s = check_max_age(max_age_s)
         #: the split the test loop runs on (eval.py sets it to the split it evaluates)
         self.test_split = "test"
         self.datasets: dict[str, RadarSegDataset] = {}
@@ -246,9 +272,13 @@ class RadarSegDataModule(L.LightningDataModule):
         device = trainer.strategy.root_device if trainer is not None else torch.device("cpu")
         return "cpu" if device.type == "cpu" else "device"
 
+    def split_target(self, split: str) -> str:
+        """What ``split``'s masks are made of: ``eval_target`` for val and test when set, else ``target``."""
+        return self.eval_target if self.eval_target is not None and split != "train" else self.target
+
     def build_dataset(self, split: str) -> RadarSegDataset:
         """A :class:`RadarSegDataset` for ``split`` (augmented only for ``train``), in
-        :meth:`resolved_transform_on`'s mode.
+        :meth:`resolved_transform_on`'s mode, with :meth:`split_target`'s masks.
 
         Its masks travel as uint8 (training ids, 255 = ignore): 8x fewer mask bytes through the
         workers' shared memory; the task casts them to int64.
@@ -263,6 +293,8 @@ class RadarSegDataModule(L.LightningDataModule):
             first_frames=self.first_frames,
             mask_dtype=torch.uint8,
             transform_on=self.resolved_transform_on(),
+            target=self.split_target(split),
+            max_age_s=self.max_age_s,
         )
 
     def inference_config(self) -> dict[str, Any]:
@@ -294,7 +326,8 @@ class RadarSegDataModule(L.LightningDataModule):
         return self.device_transform()(batch) if is_raw_batch(batch) else batch
 
     def class_frequencies(self, split: str = "train") -> np.ndarray:
-        """``(num_classes,) float64`` share of valid, non-ignored pixels per training class in ``split``."""
+        """``(num_classes,) float64`` share of valid, non-ignored pixels per training class in ``split``
+        (its ``/label`` and ``/valid``, whatever ``target`` / ``eval_target`` / ``max_age_s`` say)."""
         counts = class_pixel_counts(self.split_files(split), self.remap, self.num_classes)
         total = counts.sum()
         if total == 0:

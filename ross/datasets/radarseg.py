@@ -132,7 +132,7 @@ def check_target_datasets(info: SequenceInfo, target: str, max_age_s: float | No
         )
 
 
-def _check_max_age(max_age_s: float | None) -> float | None:
+def check_max_age(max_age_s: float | None) -> float | None:
     """``max_age_s`` as a float, or None; :class:`RossConfigError` unless a number >= 0."""
     if max_age_s is None:
         return None
@@ -214,7 +214,7 @@ class RadarSegDataset(Dataset):
             raise RossConfigError(f"target={target!r}; expected one of {TARGETS}")
 
         self.target = target
-        max_age_s = _check_max_age(max_age_s)
+        max_age_s = check_max_age(max_age_s)
         self.max_age_s = max_age_s if target == "label" else None  # the truth has no age
         self.mask_dtype = mask_dtype
         self.transform_on = transform_on
