@@ -139,7 +139,7 @@ def test_inputs_outside_the_config_also_decide_freshness(raw, tmp_path):
 def test_a_killed_run_leaves_nothing_half_written_and_resumes(raw, tmp_path, monkeypatch):
     out = tmp_path / "h5"
     calls = {"n": 0}
-    real = P.label_image
+    real = P.project_labels
 
     def dying(*args, **kwargs):
         calls["n"] += 1
@@ -147,14 +147,14 @@ def test_a_killed_run_leaves_nothing_half_written_and_resumes(raw, tmp_path, mon
             raise KeyboardInterrupt
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(P, "label_image", dying)
+    monkeypatch.setattr(P, "project_labels", dying)
     with pytest.raises(KeyboardInterrupt):
         generate_labels(_cfg(raw, out))
     assert _listing(out) == ["seq_a.h5"]  # seq_b's temporary file is gone, no splits yet
     validate_sequence_file(out / "seq_a.h5")
     # a leftover temporary file of a hard kill (SIGKILL) is cleaned up too
     (out / ".seq_b.h5.99999.tmp").write_bytes(b"partial")
-    monkeypatch.setattr(P, "label_image", real)
+    monkeypatch.setattr(P, "project_labels", real)
     _, summary = generate_labels(_cfg(raw, out))
     assert summary["skipped_fresh"] == ["seq_a"] and summary["built"] == ["seq_b"]
     assert _listing(out) == ["labels_overlay.png", "labels_report.json", "seq_a.h5", "seq_b.h5", "splits.yaml"]
@@ -373,3 +373,34 @@ def test_extrinsics_choice_nominal_truth_or_a_calibration_file(raw, tmp_path):
     h1 = config_hash(cfg, rec)
     (tmp_path / "est.yaml").write_text(f"T_radar_lidar: {from_xyz_rpy(-0.3, 0, 0.4, 0, 0, 0.06).tolist()}\n")
     assert config_hash(cfg, rec) != h1
+
+
+def test_age_channel_and_refinement_stage(raw, labelled, tmp_path):
+    """age=true writes /age (0 where the scan's own sweeps saw the pixel, NaN where not valid) and
+    leaves label, valid and radar as they were; refine=consistency rewrites only valid labels; both
+    change the config hash, and the defaults keep it (files made before them stay fresh)."""
+    plain_out, _ = labelled
+    out = tmp_path / "aged"
+    generate_labels(_cfg(raw, out, age=True))
+    with h5py.File(out / "seq_a.h5") as f, h5py.File(plain_out / "seq_a.h5") as g:
+        assert validate_sequence_file(out / "seq_a.h5").has_age
+        for name in ("label", "valid", "radar"):
+            assert np.array_equal(f[name][:], g[name][:]), name
+        age, valid = f["age"][:].astype(np.float32), f["valid"][:]
+        assert np.isnan(age[~valid]).all() and np.isfinite(age[valid]).all()
+        assert (age[valid] >= 0).all() and (age[valid] == 0).mean() > 0.3
+        # the scan at the start sees ahead what later sweeps saw: some of its pixels are older than a sweep
+        assert np.nanmax(age) > 0.1
+        h_age = json.loads(f.attrs["config"])["hash"]
+        h_plain = json.loads(g.attrs["config"])["hash"]
+    assert h_age != h_plain
+    assert config_hash(_cfg(raw, out, refine="none"), TwinRecording(raw / "seq_a")) == h_plain
+    ref = tmp_path / "refined"
+    generate_labels(_cfg(raw, ref, refine={"kind": "consistency", "cell_m": None, "min_votes": 2, "min_share": 0.5}))
+    with h5py.File(ref / "seq_a.h5") as f, h5py.File(plain_out / "seq_a.h5") as g:
+        assert np.array_equal(f["valid"][:], g["valid"][:])
+        assert np.all(f["label"][:][~g["valid"][:]] == 0)
+        assert json.loads(f.attrs["config"])["labelgen"]["refine"]["kind"] == "consistency"
+    with pytest.raises(RossConfigError, match="options of refine: consistency, learned, none"):
+        generate_labels(_cfg(raw, tmp_path / "bad", refine={"kind": "sharpen"}))
+    assert not (tmp_path / "bad").exists() or not list((tmp_path / "bad").glob("*.h5"))

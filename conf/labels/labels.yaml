@@ -1,5 +1,5 @@
 # Primary config of `ross labels` (label generation, the paper's Fig. 1); its groups are the
-# folders beside it (source/, odometry/, lidar_labels/, projection/). `ross labels` composes it with
+# folders beside it (source/, odometry/, lidar_labels/, projection/, refine/). `ross labels` composes it with
 # conf/labels/ as Hydra's config root, so its groups are top-level there:
 #   ross labels source=<kind> raw_dir=DIR out_dir=DIR odometry=<...> lidar_labels=<...> projection=<rule> [key=value ...]
 # `ross labels --help` lists the options: source kinds from the registry (ross.datasets.sources, one

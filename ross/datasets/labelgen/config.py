@@ -17,7 +17,9 @@ from omegaconf import DictConfig, OmegaConf
 from ross.errors import RossConfigError
 
 #: the config groups of label generation (folders of conf/labels/)
-GROUPS = ("source", "odometry", "lidar_labels", "projection")
+GROUPS = ("source", "odometry", "lidar_labels", "projection", "refine")
+#: groups a complete config must hold (``refine`` came later: absent means none)
+REQUIRED_GROUPS = GROUPS[:4]
 #: what a complete label-generation config holds besides its groups
 REQUIRED = ("raw_dir", "out_dir", "accumulate", "radar", "grid", "report")
 
@@ -43,7 +45,7 @@ def compose_labels(argv: Sequence[str]) -> dict[str, Any]:
 def require_complete(node: Mapping[str, Any], where: str = "data.generate") -> dict[str, Any]:
     """``node`` as a plain dict, or a clear error naming what a composed labels config would hold."""
     cfg = to_plain(node)
-    missing = [k for k in GROUPS if not isinstance(cfg.get(k), Mapping)] + [k for k in REQUIRED if k not in cfg]
+    missing = [k for k in REQUIRED_GROUPS if not isinstance(cfg.get(k), Mapping)] + [k for k in REQUIRED if k not in cfg]
     if missing:
         raise RossConfigError(f"{where} lacks {', '.join(missing)}: it must be a composed labels config "
                               "(conf/labels/labels.yaml, e.g. `- /labels@generate: labels` in a data config, "
@@ -77,7 +79,7 @@ def check_known_keys(cfg: Mapping[str, Any], where: str = "") -> None:
     """Raise :class:`RossConfigError` naming the closest valid key for a key that no labels config
     has: at the top level and in ``accumulate``, ``radar``, ``grid``, ``report``, ``sim`` against
     ``conf/labels/labels.yaml``; in ``odometry`` and ``lidar_labels`` against the option files of
-    the same ``kind``; ``projection`` against its options (:class:`ProjectionConfig`). The source's
+    the same ``kind`` (and ``refine``); ``projection`` against its options (:class:`ProjectionConfig`). The source's
     options are checked by its own typed options (:func:`ross.options.from_mapping`)."""
     from ross.datasets.labelgen.projection import ProjectionConfig
     from ross.options import check_keys
@@ -85,7 +87,7 @@ def check_known_keys(cfg: Mapping[str, Any], where: str = "") -> None:
     reference = _reference()
     prefix = f"{where}." if where else ""
     check_keys(cfg, reference, where, open_nodes=GROUPS)
-    for group in ("odometry", "lidar_labels"):
+    for group in ("odometry", "lidar_labels", "refine"):
         node = cfg.get(group)
         if not isinstance(node, Mapping):
             continue

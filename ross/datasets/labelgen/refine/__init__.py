@@ -20,6 +20,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import h5py
@@ -110,4 +111,24 @@ def refine_open_file(f: h5py.File, refiner: Refiner) -> int:
         new = np.where(scan.valid, refiner.refine(scan), 0).astype(np.uint8)
         changed += int(np.count_nonzero(new != scan.label))
         f["label"][i] = new
+    return changed
+
+
+def refine_file(src: str | Path, dst: str | Path, cfg: Mapping[str, Any] | Refiner) -> int:
+    """Write a refined copy of the sequence file ``src`` to ``dst`` (atomic); the pixels changed.
+
+    The copy's ``config`` attribute records the refinement under ``refine``."""
+    import json
+    import shutil
+
+    from ross.fileio import atomic_path
+
+    refiner = cfg if isinstance(cfg, Refiner) else make_refiner(cfg)
+    with atomic_path(Path(dst)) as tmp:
+        shutil.copyfile(src, tmp)
+        with h5py.File(tmp, "r+") as f:
+            changed = refine_open_file(f, refiner)
+            config = json.loads(f.attrs.get("config", "{}"))
+            config.setdefault("labelgen", {})["refine"] = {} if isinstance(cfg, Refiner) else dict(cfg)
+            f.attrs["config"] = json.dumps(config, sort_keys=True, default=str)
     return changed
