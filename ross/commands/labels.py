@@ -27,7 +27,7 @@ def usage() -> str:
 
     return (f"ross labels source=<{'|'.join(available_sources())}> raw_dir=DIR out_dir=DIR \\\n"
             f"    odometry=<{options('odometry')}> lidar_labels=<{options('lidar_labels')}> \\\n"
-            f"    projection=<{options('projection')}> [key=value ...]")
+            f"    projection=<{options('projection')}> refine=<{options('refine')}> [age=true] [key=value ...]")
 
 
 def main(argv: list[str] | None = None) -> int:
