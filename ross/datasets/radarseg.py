@@ -127,7 +127,7 @@ def check_target_datasets(info: SequenceInfo, target: str, max_age_s: float | No
     if target == "label" and max_age_s is not None and not info.has_age:
         raise RossDataError(
             f"{info.path}: no /age dataset, needed by data.max_age_s={max_age_s}: the file was labelled "
-            "without the age channel; regenerate its labels with the age channel (ross labels), "
+            "without the age channel; regenerate its labels with the age channel (ross labels ... age=true), "
             "or set data.max_age_s=null"
         )
 
