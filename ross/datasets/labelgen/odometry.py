@@ -163,19 +163,11 @@ def odometry_topic_odometry(rec: Recording, cfg: Mapping[str, Any], *, raw_dir: 
     return _on_lidar(rec, cfg, raw_dir, track.t_us, track.poses, what, notice)
 
 
-def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Callable[[], None] | None = None,
-                      notice: Callable[[Notice], None] | None = None, **_: Any) -> Trajectory:
-    """KISS-ICP over the sweeps in time order.
-
-    Per-point times are normalised to [0, 1] over each sweep as KISS-ICP expects; KISS-ICP
-    deskews every point to the sweep's last point time, so the pose of sweep k is stamped at
-    ``stamp_us + max(time_offset_us)``. Sweeps without time spread (all offsets equal) are
-    registered without deskew (KISS-ICP would return NaN). The first pose is the identity
-    (world = the lidar frame at the end of the first sweep). The sweeps registered without deskew
-    (``deskew`` on but no time spread) are reported through ``notice``.
-    """
+def kiss_icp_config(cfg: Mapping[str, Any]) -> Any:
+    """KISS-ICP's config from an ``odometry`` node (``max_range_m``, ``min_range_m``, ``deskew``,
+    ``voxel_size_m`` (null: max range / 100), ``max_points_per_voxel``, ``max_iterations``,
+    ``convergence``, ``threads``)."""
     from kiss_icp.config import load_config
-    from kiss_icp.kiss_icp import KissICP
 
     config = load_config(None)
     config.data.max_range = float(cfg.get("max_range_m", 100.0))
@@ -185,36 +177,58 @@ def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Calla
         config.mapping.voxel_size = float(cfg["voxel_size_m"])
     else:
         config.mapping.voxel_size = config.data.max_range / 100.0
+    config.mapping.max_points_per_voxel = int(cfg.get("max_points_per_voxel", 20))
+    config.registration.max_num_iterations = int(cfg.get("max_iterations", 500))
+    config.registration.convergence_criterion = float(cfg.get("convergence", 1e-4))
     config.registration.max_num_threads = int(cfg.get("threads", 1))
+    return config
+
+
+def _register(icp: Any, frame: np.ndarray, source: np.ndarray, frame_downsample: np.ndarray) -> None:
+    """``KissICP.register_frame`` (1.3) from a frame already deskewed, cropped and subsampled."""
+    sigma = icp.adaptive_threshold.get_threshold()
+    initial_guess = icp.last_pose @ icp.last_delta
+    new_pose = icp.registration.align_points_to_map(points=source, voxel_map=icp.local_map,
+                                                    initial_guess=initial_guess,
+                                                    max_correspondance_distance=3 * sigma, kernel=sigma)
+    icp.adaptive_threshold.update_model_deviation(np.linalg.inv(initial_guess) @ new_pose)
+    icp.local_map.update(frame_downsample, new_pose)
+    icp.last_delta = np.linalg.inv(icp.last_pose) @ new_pose
+    icp.last_pose = new_pose
+
+
+def kiss_icp_odometry(rec: Recording, cfg: Mapping[str, Any], *, progress: Callable[[], None] | None = None,
+                      notice: Callable[[Notice], None] | None = None, **_: Any) -> Trajectory:
+    """KISS-ICP over the sweeps in time order.
+
+    Per-point times are normalised to [0, 1] over each sweep's returns as KISS-ICP expects;
+    KISS-ICP deskews every point to the sweep's last point time, so the pose of sweep k is
+    stamped at ``stamp_us + max(time_offset_us)``. Deskew and range crop are KISS-ICP's, computed by
+    :class:`~ross.datasets.labelgen.icp_frontend.SweepFrontEnd` (one pose per distinct time, one
+    numba pass over the raw rows); subsampling, registration, adaptive threshold and map are
+    KISS-ICP's own (:func:`kiss_icp_config`). Sweeps without time spread (all offsets equal) are registered without
+    deskew (KISS-ICP would return NaN) and reported through ``notice``. The first pose is the
+    identity (world = the lidar frame at the end of the first sweep).
+    """
+    from kiss_icp.kiss_icp import KissICP
+
+    from ross.datasets.labelgen.icp_frontend import SweepFrontEnd
+
+    config = kiss_icp_config(cfg)
     icp = KissICP(config)
-    icp_nodeskew = None
+    front = SweepFrontEnd(config.data.min_range, config.data.max_range)
     times, poses = [], []
     no_spread = 0
     for scan in rec.lidar_sweeps():
-        keep = scan.returns()
-        xyz = scan.points[keep, :3].astype(np.float64)
-        off = scan.time_offset_us[keep].astype(np.float64)
-        if len(xyz) == 0:
+        delta = icp.last_delta if config.data.deskew else None
+        frame, returns, first, last = front.frame(scan.points, scan.time_offset_us, delta)
+        if returns == 0:
             raise RossDataError(f"sequence {rec.name}: lidar sweep at {scan.stamp_us} us has no returns")
-        span = off.max() - off.min() if len(off) else 0.0
-        if config.data.deskew and span > 0:
-            ts = (off - off.min()) / span
-            icp.register_frame(xyz, ts)
-        else:
-            # no time spread: register without motion compensation (same state, deskew off)
-            no_spread += config.data.deskew
-            if icp_nodeskew is None:
-                icp_nodeskew = icp.preprocessor.__class__(config.data.max_range, config.data.min_range, False,
-                                                          config.registration.max_num_threads)
-            keep_pre = icp.preprocessor
-            icp.preprocessor = icp_nodeskew
-            try:
-                icp.register_frame(xyz, np.zeros(len(xyz)))
-            finally:
-                icp.preprocessor = keep_pre
+        no_spread += config.data.deskew and last == first
+        _register(icp, frame, *icp.voxelize(frame))
         if not np.all(np.isfinite(icp.last_pose)):
             raise RossDataError(f"sequence {rec.name}: KISS-ICP diverged (non-finite pose) at sweep {scan.stamp_us} us")
-        times.append(scan.stamp_us + int(off.max()))
+        times.append(scan.stamp_us + last)
         poses.append(icp.last_pose.copy())
         if progress is not None:
             progress()
