@@ -1,5 +1,7 @@
 """Named rich progress bars, the one implementation every command and runner draws with.
 
+Each bar shows its count, the time elapsed and an ETA (rich's estimate from the recent rate).
+
 :class:`ProgressBars` is a context manager holding one bar per name, created on its first update
 (``advance`` by a step or ``set`` to a count; ``total`` None = unknown). :func:`bar_callback`
 turns one bar into a ``(done, total)`` callback for code that reports counts.
@@ -26,10 +28,12 @@ class ProgressBars:
 
     def __enter__(self) -> "ProgressBars":
         if self.show:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+            from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn,
+                                       TimeRemainingColumn)
 
             self._bars = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                                  TimeElapsedColumn(), transient=self.transient)
+                                  TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                                  transient=self.transient)
             self._bars.start()
         return self
 

@@ -53,13 +53,32 @@ def is_fresh(path: Path, expected_hash: str) -> bool:
     return info.config.get("hash") == expected_hash and info.num_scans > 0
 
 
-def _run_one(cfg: dict[str, Any], name: str, out_path: str, *, progress: Report) -> dict[str, Any]:
-    """A job of :func:`ross.parallel.run_jobs`: one sequence, a bar ``<name> <stage>`` per stage."""
+#: the bar of the whole run: every sequence's steps (:func:`run_steps`), with the run's ETA
+ALL_BAR = "all sequences (steps)"
+
+
+def run_steps(cfg: Mapping[str, Any], rec: Any) -> int | None:
+    """The progress steps one sequence reports: a step per sweep of KISS-ICP, per sweep accumulated
+    (one map of the sequence) and per radar scan; None when the source cannot count them."""
+    kiss = str((cfg.get("odometry") or {}).get("kind", "truth")) == "kiss_icp"
+    whole = (cfg.get("accumulate") or {}).get("window_s") is None
+    scans, sweeps = rec.num_radar_scans(), rec.num_lidar_sweeps()
+    if scans is None or (sweeps is None and (kiss or whole)):
+        return None
+    return scans + (kiss + whole) * (sweeps or 0)
+
+
+def _run_one(cfg: dict[str, Any], name: str, out_path: str, total_steps: int | None = None, *,
+             progress: Report) -> dict[str, Any]:
+    """A job of :func:`ross.parallel.run_jobs`: one sequence, a bar ``<name> <stage>`` per stage, each
+    step also advancing :data:`ALL_BAR` (of ``total_steps``)."""
     source = open_source(cfg)
     rec = source.open(name)
 
     def report(stage: str, n: int, total: int | None) -> None:
         progress(f"{name} {stage}", n, total)
+        if total_steps:
+            progress(ALL_BAR, n, total_steps)
 
     t0 = time.perf_counter()
     try:
@@ -155,9 +174,12 @@ def print_notices(sequences: Mapping[str, Mapping[str, Any]], odometry: str = ""
 
 def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any]:
     workers = int(cfg.get("workers") or os.cpu_count() or 1)
+    source = open_source(cfg)
+    steps = [run_steps(cfg, source.open(name)) for name, _ in todo]
+    total = None if None in steps else sum(steps)
     # spawn (not fork): safe with threads (torch, numba) in the parent; the entry script needs the
     # usual `if __name__ == "__main__":` guard, as for any multiprocessing program
-    stats = run_jobs(_run_one, [(cfg, name, str(path)) for name, path in todo], workers=workers,
+    stats = run_jobs(_run_one, [(cfg, name, str(path), total) for name, path in todo], workers=workers,
                      start_method="spawn", progress=bool(cfg.get("progress", True)))
     return {name: st for (name, _), st in zip(todo, stats)}
 
