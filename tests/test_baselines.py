@@ -6,12 +6,14 @@ import itertools
 import json
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 import yaml
 from h5_fixtures import write_sequence
 
 from ross.analysis.baselines import (
+    run_baseline,
     ThresholdParams,
     detection_classes,
     fit_cfar,
@@ -282,3 +284,28 @@ def test_iter_scans_thins_evenly_over_all_files_and_masks_invalid(tmp_path: Path
     t = scans[0][1]
     assert t[0, 0] == 255 and (t.ravel()[1:] == 1).all()
     assert [int(p[1, 1]) for p, _ in iter_scans(files, remap)] == list(range(9))
+
+
+def test_eval_target_truth_scores_the_fitted_baseline_against_the_truth(tmp_path: Path) -> None:
+    """Fitted on the labels, scored against /truth: on a val file whose labels say 'tree' where the
+    truth says 'grass', the threshold that is perfect on the labels loses IoU against the truth,
+    and void truth pixels are not counted while invalid label pixels are."""
+    data = planted_dataset(tmp_path / "data")
+    rng = np.random.default_rng(5)
+    with h5py.File(data / "c.h5") as f:
+        labels, radar, valid = f["label"][:], f["radar"][:], f["valid"][:]
+    truth = labels.copy()
+    truth[labels == 0] = 3  # void in the labels, grass in the truth
+    flip = (labels == 4) & (rng.random(labels.shape) < 0.5)
+    truth[flip] = 3  # half the labelled trees are grass in truth
+    truth[:, :2, :] = 0  # two void rows in the truth
+    write_sequence(data, "c", n=4, size_px=64, seed=2, radar=radar, labels=labels, valid=valid, truth=truth)
+    on_labels = run_baseline("threshold", data, load_classes("cls2_1"))
+    on_truth = run_baseline("threshold", data, load_classes("cls2_1"), eval_target="truth")
+    assert on_labels.params == on_truth.params  # the same fit
+    assert on_labels.confusion.sum() == (valid & (labels != 0)).sum()
+    assert on_truth.confusion.sum() == (truth != 0).sum()  # every non-void truth pixel, valid or not
+    m = on_truth.confusion
+    assert m[0, 1] == (flip & (truth != 0)).sum()  # true grass predicted as tree
+    assert ross_main(["baseline", "majority", "--data", str(data), "--classes", "cls3", "--out",
+                      str(tmp_path / "m"), "--eval-target", "truth"]) == 0

@@ -185,7 +185,7 @@ def test_each_program_has_its_own_config_root_and_groups() -> None:
     # the twin's presets and the label groups are not training groups
     assert not (CONF_DIR / "preset").exists() and not (CONF_DIR / "labels.yaml").exists()
     assert {p.name for p in (CONF_DIR / "labels").iterdir() if p.is_dir()} == {"source", "odometry", "lidar_labels",
-                                                                             "projection"}
+                                                                             "projection", "refine"}
     assert compose("sim", ["preset=quick", "out_dir=x"]).preset_name == "quick"
 
 

@@ -294,11 +294,13 @@ def cfar_confusion(scans: Iterable[tuple[np.ndarray, np.ndarray]], params: CfarP
 
 def run_baseline(method: str, data_dir: str | Path, classes: Mapping[str, Any], *, split: str = "val",
                  train_split: str = "train", cfar_kind: str = "ca",
-                 cfar_train_scans: int | None = CFAR_TRAIN_SCANS) -> BaselineResult:
+                 cfar_train_scans: int | None = CFAR_TRAIN_SCANS, eval_target: str = "label") -> BaselineResult:
     """Fit baseline ``method`` on ``train_split`` of ``data_dir`` and score it on ``split``.
 
     ``classes`` is a class configuration (``name``, ``names``, ``groups``, as conf/classes).
     CFAR is tuned on at most ``cfar_train_scans`` evenly spaced training scans (None: all).
+    The fit always uses the generated labels; ``eval_target="truth"`` scores against a twin
+    file's ``/truth`` instead (as ``data.eval_target=truth`` does for a trained model).
     """
     if method not in METHODS:
         raise RossConfigError(f"unknown baseline {method!r}; expected one of {METHODS}")
@@ -310,17 +312,17 @@ def run_baseline(method: str, data_dir: str | Path, classes: Mapping[str, Any], 
     tag = classes.get("name", "classes")
     if method == "majority":
         cls = fit_majority(class_histograms(train_files, remap, k).sum(1))
-        m = majority_confusion(class_histograms(eval_files, remap, k).sum(1), cls)
+        m = majority_confusion(class_histograms(eval_files, remap, k, eval_target).sum(1), cls)
         return BaselineResult(f"majority_{tag}", m, {"class": names[cls]})
     if method == "threshold":
         p = fit_threshold(class_histograms(train_files, remap, k))
-        m = threshold_confusion(class_histograms(eval_files, remap, k), p)
+        m = threshold_confusion(class_histograms(eval_files, remap, k, eval_target), p)
         return BaselineResult(f"threshold_{tag}", m, {
             "thresholds": list(p.thresholds), "classes_by_interval": [names[c] for c in p.order],
             "rule": "interval m: t_m <= power < t_(m+1)", "train_miou": p.train_miou})
     fire, rest = detection_classes(names, groups)
     params, train_miou = fit_cfar(iter_scans(train_files, remap, cfar_train_scans), k, fire, rest, cfar_kind)
-    m = cfar_confusion(iter_scans(eval_files, remap), params, k, fire, rest)
+    m = cfar_confusion(iter_scans(eval_files, remap, target=eval_target), params, k, fire, rest)
     return BaselineResult(f"cfar_{cfar_kind}_{tag}", m, {
         **params.as_dict(), "fires": names[fire], "elsewhere": names[rest],
         "rule": "fires where power - level > offset", "train_miou": train_miou,

@@ -14,7 +14,7 @@ import h5py
 import numpy as np
 
 from ross.datasets.h5format import validate_sequence_file
-from ross.errors import RossDataError
+from ross.errors import RossConfigError, RossDataError
 from ross.fileio import read_yaml
 from ross.taxonomy import IGNORE_INDEX
 
@@ -64,13 +64,16 @@ def evenly_spaced(total: int, max_scans: int | None) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, total - 1, max(max_scans, 1))).astype(np.int64))
 
 
-def iter_scans(files: Sequence[str | Path], remap: np.ndarray,
-               max_scans: int | None = None) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+def iter_scans(files: Sequence[str | Path], remap: np.ndarray, max_scans: int | None = None,
+               target: str = "label") -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """Yield ``(power (H, W) uint16, target (H, W) uint8)`` per scan of ``files`` in order.
 
-    ``target`` is ``remap[label]`` (training ids) with 255 where ``/valid`` is False. With
+    ``target`` is ``remap[label]`` (training ids) with 255 where ``/valid`` is False; with
+    ``target="truth"`` it is ``remap[truth]`` with 255 where the truth is void (twin files). With
     ``max_scans``, only that many scans, evenly spaced over all the files together.
     """
+    if target not in ("label", "truth"):
+        raise RossConfigError(f"target={target!r}; expected label or truth")
     remap = np.asarray(remap, dtype=np.uint8)
     counts = [validate_sequence_file(p).num_scans for p in files]
     chosen = evenly_spaced(sum(counts), max_scans)
@@ -81,22 +84,27 @@ def iter_scans(files: Sequence[str | Path], remap: np.ndarray,
         if not mine.size:
             continue
         with h5py.File(p, "r") as f:
-            radar, label, valid = f["radar"], f["label"], f["valid"]
+            if target == "truth" and "truth" not in f:
+                raise RossDataError(f"{p}: no /truth dataset (target=truth needs digital-twin files)")
+            radar, label, valid = f["radar"], f[target], f["valid"]
             for lo in range(0, mine.size, _BLOCK_SCANS):
                 idx = mine[lo : lo + _BLOCK_SCANS]
                 sel = slice(int(idx[0]), int(idx[-1]) + 1) if idx[-1] - idx[0] + 1 == idx.size else idx
                 power = radar[sel]
-                target = remap[label[sel]]
-                target[~valid[sel]] = IGNORE_INDEX
-                yield from zip(power, target)
+                ids = label[sel]
+                out = remap[ids]
+                out[(ids == 0) if target == "truth" else ~valid[sel]] = IGNORE_INDEX
+                yield from zip(power, out)
 
 
-def class_histograms(files: Sequence[str | Path], remap: np.ndarray, num_classes: int) -> np.ndarray:
-    """``(num_classes, 65536) int64``: per training class, the count of counted pixels at each power."""
+def class_histograms(files: Sequence[str | Path], remap: np.ndarray, num_classes: int,
+                     target: str = "label") -> np.ndarray:
+    """``(num_classes, 65536) int64``: per training class, the count of counted pixels at each power
+    (``target`` as in :func:`iter_scans`)."""
     hist = np.zeros(num_classes * NUM_POWER, dtype=np.int64)
-    for power, target in iter_scans(files, remap):
-        keep = target < num_classes
-        hist += np.bincount(target[keep].astype(np.int64) * NUM_POWER + power[keep], minlength=hist.size)
+    for power, ids in iter_scans(files, remap, target=target):
+        keep = ids < num_classes
+        hist += np.bincount(ids[keep].astype(np.int64) * NUM_POWER + power[keep], minlength=hist.size)
     return hist.reshape(num_classes, NUM_POWER)
 
 

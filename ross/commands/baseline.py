@@ -44,11 +44,14 @@ def main(argv: list[str]) -> int:
                         help="CFAR clutter level: ca (cell averaging) or os (ordered statistic)")
     parser.add_argument("--cfar-train-scans", type=int, default=CFAR_TRAIN_SCANS,
                         help=f"tune CFAR on at most this many evenly spaced training scans ({CFAR_TRAIN_SCANS})")
+    parser.add_argument("--eval-target", choices=("label", "truth"), default="label",
+                        help="score against the generated labels (default) or a twin file's /truth")
     args = parser.parse_args(argv)
     classes = load_classes(args.classes)
     result = run_baseline(args.method, args.data, classes, split=args.split, train_split=args.train_split,
-                          cfar_kind=args.cfar_kind, cfar_train_scans=args.cfar_train_scans)
-    config = {"data": str(args.data.resolve()), "train_split": args.train_split,
+                          cfar_kind=args.cfar_kind, cfar_train_scans=args.cfar_train_scans,
+                          eval_target=args.eval_target)
+    config = {"data": str(args.data.resolve()), "train_split": args.train_split, "eval_target": args.eval_target,
               "classes": {k: classes[k] for k in ("name", "names", "groups") if k in classes},
               "baseline": args.method, "params": result.params}
     doc = build_results(experiment=result.experiment, class_names=classes["names"], confusion=result.confusion,
