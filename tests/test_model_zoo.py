@@ -72,7 +72,8 @@ def test_ross_bench_writes_the_table(tmp_path, capsys):
                f"runs={tmp_path / 'runs'}", f"out={tmp_path / 'zoo'}"])
     assert rc == 0
     table = (tmp_path / "zoo" / "zoo.md").read_text()
-    assert "| lraspp | ch3 | cls3 |" in table and "61.00 ± 0.00" in table and "| deeplabv3_compact |" in table
+    assert "| lraspp | ch3 | cls3 |" in table and "| 61.00 |" in table and "| deeplabv3_compact |" in table
+    assert "±" not in table.splitlines()[2]  # one run: no spread shown
     rows = list(csv.DictReader(open(tmp_path / "zoo" / "zoo.csv")))
     assert [r["model"] for r in rows] == ["lraspp", "deeplabv3_compact"] and rows[0]["runs"] == "1"
     assert main(["bench", "models=[nope]"]) == 2

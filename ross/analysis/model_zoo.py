@@ -219,7 +219,9 @@ def markdown_table(rows: Sequence[Mapping[str, Any]]) -> str:
             "peak MiB | runs (data) | mIoU (mean ± std) |\n|---|---|---|---:|---:|---:|---:|---:|---|---:|")
     lines = [head]
     for r in rows:
-        miou = "—" if r["miou_mean"] is None else f"{100 * r['miou_mean']:.2f} ± {100 * r['miou_std']:.2f}"
+        miou = "—" if r["miou_mean"] is None else f"{100 * r['miou_mean']:.2f}"
+        if r["miou_mean"] is not None and int(r.get("runs") or 0) > 1:  # one run has no spread to show
+            miou += f" ± {100 * r['miou_std']:.2f}"
         lines.append(f"| {r['model']} | {r['input']} | {r['classes']} | {r['params'] / 1e6:.2f} | {r['gflops']:.2f} | "
                      f"{r['latency_ms']:.1f} | {r['throughput']:.1f} | {r['peak_mib']:.1f} | {_runs(r)} | {miou} |")
     return "\n".join(lines) + "\n"
