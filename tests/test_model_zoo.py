@@ -95,3 +95,16 @@ def test_ross_bench_skips_a_config_whose_extra_is_missing_unless_named(monkeypat
     assert "| lraspp |" in out.out and "| smp_unet_r18 |" not in out.out
     assert main(["bench", "models=[smp_unet_r18]", *common]) == 2
     assert "needs the `smp` extra" in capsys.readouterr().err
+
+
+def test_runs_of_one_folder_group_across_checkouts_without_machine_paths(tmp_path):
+    """The same data folder seen from two clones (paths.root_dir) is one group, named relative to
+    the clone; a folder outside the clone keeps its absolute path."""
+    for k, clone in enumerate(("/x/main", "/x/worktree")):
+        cfg = _config(["model=deeplabv3_compact", "input=ch1", "classes=cls3", f"data.root={clone}/data/study/h5"])
+        cfg["paths"] = {"root_dir": clone}
+        (tmp_path / f"s{k}").mkdir()
+        (tmp_path / f"s{k}" / "results.json").write_text(json.dumps({"config": cfg, "miou": 0.5 + k / 10}))
+    _results(tmp_path / "o", "deeplabv3_compact", 0.3, "/elsewhere/h5")
+    groups = {q.data: q.summary()["n"] for q in run_quality(tmp_path, ["deeplabv3_compact"])}
+    assert groups == {"data/study/h5": 2, "/elsewhere/h5": 1}

@@ -160,6 +160,16 @@ def _strip(node: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in node.items() if k != "checkpoint"}
 
 
+def _data_key(cfg: Mapping[str, Any]) -> str:
+    """A run's data folder, relative to the checkout it ran from (``paths.root_dir``) when inside it, so
+    runs of one folder group together whichever clone or worktree made them, and no machine path is kept."""
+    root = Path(str(cfg["data"]["root"]))
+    base = (cfg.get("paths") or {}).get("root_dir")
+    if base and root.is_absolute() and root.is_relative_to(str(base)):
+        return root.relative_to(str(base)).as_posix()
+    return str(root)
+
+
 def run_quality(runs_dir: str | Path, models: Iterable[str] | None = None) -> list[RunQuality]:
     """The trained runs under ``runs_dir`` grouped by (model, input, classes) (module docstring)."""
     names = list(models) if models is not None else model_configs()
@@ -171,7 +181,7 @@ def run_quality(runs_dir: str | Path, models: Iterable[str] | None = None) -> li
             cfg = doc["config"]
             key_ic = (str(cfg["input"]["name"]), str(cfg["classes"]["name"]))
             run_model = _strip(cfg["model"])
-            data = str(cfg["data"]["root"])
+            data = _data_key(cfg)
         except (OSError, ValueError, KeyError, TypeError):
             continue  # a baseline, a LIDAR run or a foreign file: not a radar model run
         if key_ic not in nodes:
