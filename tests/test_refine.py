@@ -76,7 +76,6 @@ def test_consistency_fixes_an_error_seen_from_one_pose_only_and_keeps_the_rest()
     assert fixed[wrong_before].mean() > 0.9
     # correct labels are left alone: away from class edges nothing changes in any scan
     for k, (o, t) in enumerate(zip(out, truth)):
-        gx, gy = grid_coordinates(SIZE, RES)
         interior = _interior(t.label)
         if k == 3:
             interior &= ~planted

@@ -43,17 +43,12 @@ ADDED_TOP_KEYS: dict[str, Any] = {"age": False, "refine": {"kind": "none"}}
 
 def recorded_config(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """The part of a labels config that determines a file (hashed, and stored in its attributes)."""
-    out = {k: v for k, v in cfg.items() if k not in UNHASHED and not (k in ADDED_TOP_KEYS and _plain(v) == ADDED_TOP_KEYS[k])}
+    out = {k: v for k, v in cfg.items() if k not in UNHASHED and not (k in ADDED_TOP_KEYS and v == ADDED_TOP_KEYS[k])}
     for (group, key), default in ADDED_KEYS.items():
         node = out.get(group)
         if isinstance(node, Mapping) and key in node and node[key] == default:
             out[group] = {k: v for k, v in node.items() if k != key}
     return out
-
-
-def _plain(value: Any) -> Any:
-    """``value`` with mappings as dicts (an OmegaConf node compares equal to its plain form then)."""
-    return {k: _plain(v) for k, v in value.items()} if isinstance(value, Mapping) else value
 
 
 def config_hash(cfg: Mapping[str, Any], rec: Recording) -> str:
