@@ -240,9 +240,10 @@ def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel
     n = len(xyz)
     pairs = new_table(min(FIRST_TABLE, 1 << int(2 * (n + GROUP) - 1).bit_length()))  # fewer points: never grows
     used = np.empty(len(pairs) // 2, dtype=np.int64)
+    seen = np.empty(len(pairs) // 2, dtype=np.int64)
     i = nused = 0
     while i < n:
-        i, nused, bad = _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, i, n)
+        i, nused, bad = _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, i, n)
         if bad >= 0:
             return np.empty(0, np.int64), np.empty(0, np.uint32), np.empty((0, 3), np.float32), bad
         if i == n:
@@ -251,16 +252,17 @@ def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel
             return _count_bucketed(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote)
         grown = new_table(4 * len(pairs))
         used = np.concatenate([used, np.empty(len(grown) // 2 - len(used), dtype=np.int64)])
-        _rehash(pairs, used, nused, grown)
+        seen = np.concatenate([seen, np.empty(len(grown) // 2 - len(seen), dtype=np.int64)])
+        _rehash(pairs, used, seen, nused, grown)
         pairs = grown
-    keys, counts, sums = _direct_output(pairs, used, nused, vote, tile_shift, nbuckets)
+    keys, counts, sums = _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets)
     return keys, counts, sums, -1
 
 
 @nb.njit(cache=True, nogil=True)
-def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, start, stop):
+def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, start, stop):
     """Count points ``start .. stop - 1`` in point order into one table ``pairs`` (``used`` lists
-    its ``nused`` slots in first-seen order); stops early when the table is half full
+    its ``nused`` slots in first-seen order, ``seen`` their keys); stops early when the table is half full
     (:func:`_half_full`).
 
     Returns ``(next point, nused, bad)``, ``bad`` = index of a non-finite or out-of-range point,
@@ -296,6 +298,7 @@ def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, start, stop):
             if pairs[s].key == -1:
                 _claim(pairs, s, key)
                 used[nused] = s
+                seen[nused] = key
                 nused += 1
             _accumulate(pairs[s], np.uint32(1), fracs[j, 0], fracs[j, 1], fracs[j, 2])
         i += g
@@ -303,11 +306,15 @@ def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, start, stop):
 
 
 @nb.njit(cache=True, nogil=True)
-def _rehash(old, used, nused, new):
-    """Move the ``nused`` listed pairs of ``old`` into the empty table ``new``, in listed order (so
-    each voxel's first pair stays first in its run); ``used`` is rewritten with the new slots."""
+def _rehash(old, used, seen, nused, new):
+    """Move the ``nused`` listed pairs of ``old`` (slots ``used``, keys ``seen``) into the empty
+    table ``new``, in listed order (so each voxel's first pair stays first in its run); ``used`` is
+    rewritten with the new slots. The old and new slots :data:`GROUP` pairs ahead are prefetched."""
     mask = np.int64(new.shape[0] - 1)
     for u in range(nused):
+        if u + GROUP < nused:
+            _prefetch(old, used[u + GROUP])
+            _prefetch(new, _slot(seen[u + GROUP], mask))
         pair = old[used[u]]
         s = _find(new, pair.key, mask)
         new[s] = pair
@@ -315,32 +322,39 @@ def _rehash(old, used, nused, new):
 
 
 @nb.njit(cache=True, nogil=True)
-def _direct_output(pairs, used, nused, vote, tile_shift, nbuckets):
-    """The direct path's pairs (or votes) in the bucketed path's order: by bucket, then first seen
-    (a stable counting sort of the emitted rows, which :func:`_emit` writes first seen first)."""
+def _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets):
+    """The direct path's pairs (or votes) in the bucketed path's order: by bucket, then first seen.
+    The listed slots are put in that order first (a stable counting sort of ``used`` by the bucket
+    of its key in ``seen``: 8 bytes moved per pair), then :func:`_emit` writes the rows in place."""
     mask = np.int64(pairs.shape[0] - 1)
+    hist = _bucket_starts(seen[:nused], tile_shift, nbuckets)
+    bmask = np.int64(nbuckets - 1)
+    order = np.empty(nused, dtype=np.int64)
+    for u in range(nused):
+        b = _key_bucket(seen[u], tile_shift, bmask)
+        order[hist[b]] = used[u]
+        hist[b] += 1
     keys = np.empty(nused, dtype=np.int64)
     counts = np.empty(nused, dtype=np.uint32)
     sums = np.empty((nused, 3), dtype=np.float32)
-    m = _emit(pairs, used, nused, mask, vote, keys, counts, sums, 0)
+    m = _emit(pairs, order, nused, mask, vote, keys, counts, sums, 0)
+    if m < nused // 2:
+        return keys[:m].copy(), counts[:m].copy(), sums[:m].copy()
+    return keys[:m], counts[:m], sums[:m]
+
+
+@nb.njit(cache=True, nogil=True)
+def _bucket_starts(keys, tile_shift, nbuckets):
+    """``(nbuckets + 1,)`` first row of each bucket (:func:`_key_bucket`) when the entries of
+    ``keys`` (-1 = skip) are grouped by bucket; the last entry is the number of entries kept."""
     bmask = np.int64(nbuckets - 1)
-    fill = np.zeros(nbuckets, dtype=np.int64)
-    for r in range(m):
-        fill[_key_bucket(keys[r], tile_shift, bmask)] += 1
-    start = 0
+    hist = np.zeros(nbuckets + 1, dtype=np.int64)
+    for i in range(keys.shape[0]):
+        if keys[i] != -1:
+            hist[_key_bucket(keys[i], tile_shift, bmask) + 1] += 1
     for b in range(nbuckets):
-        start, fill[b] = start + fill[b], start
-    out_keys = np.empty(m, dtype=np.int64)
-    out_counts = np.empty(m, dtype=np.uint32)
-    out_sums = np.empty((m, 3), dtype=np.float32)
-    for r in range(m):
-        b = _key_bucket(keys[r], tile_shift, bmask)
-        j = fill[b]
-        fill[b] = j + 1
-        out_keys[j] = keys[r]
-        out_counts[j] = counts[r]
-        out_sums[j] = sums[r]
-    return out_keys, out_counts, out_sums
+        hist[b + 1] += hist[b]
+    return hist
 
 
 @nb.njit(cache=True, nogil=True)
@@ -355,12 +369,7 @@ def reduce_pairs(keys, weights, sums, tile_shift, nbuckets, vote):
     n = keys.shape[0]
     unit = weights.shape[0] == 0
     bmask = np.int64(nbuckets - 1)
-    hist = np.zeros(nbuckets + 1, dtype=np.int64)
-    for i in range(n):
-        if keys[i] != -1:
-            hist[_key_bucket(keys[i], tile_shift, bmask) + 1] += 1
-    for b in range(nbuckets):
-        hist[b + 1] += hist[b]
+    hist = _bucket_starts(keys, tile_shift, nbuckets)
     total = hist[nbuckets]
     sorted_keys = np.empty(total, dtype=np.int64)
     sorted_w = np.empty(0 if unit else total, dtype=np.uint32)
