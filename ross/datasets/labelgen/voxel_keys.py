@@ -44,6 +44,8 @@ PAIR_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("sx", np.float32
 GROUP = 64
 #: slots of the direct pass's first table (6 MB; fewer for fewer points); it grows 4x when half full
 FIRST_TABLE = 1 << 18
+#: most a table grows at once (:func:`grown_size`)
+MAX_GROWTH = 8
 #: tables at least this large get their own huge-page mapping (:func:`new_table`)
 HUGE_TABLE_BYTES = 1 << 22
 
@@ -283,13 +285,25 @@ def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel
             break
         if 2 * nused > i:  # half full, and fewer than 2 points per pair so far
             return _count_bucketed(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote)
-        grown = new_table(4 * len(pairs))
+        grown = new_table(grown_size(len(pairs), nused, i, n))
         used = np.concatenate([used, np.empty(len(grown) // 2 - len(used), dtype=np.int64)])
         seen = np.concatenate([seen, np.empty(len(grown) // 2 - len(seen), dtype=np.int64)])
         _rehash(pairs, used, seen, nused, grown)
         pairs = grown
     keys, counts, sums = _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets)
     return keys, counts, sums, -1
+
+
+def grown_size(size: int, nused: int, counted: int, n: int) -> int:
+    """Slots of the table that replaces a half-full one of ``size`` slots holding ``nused`` pairs of
+    the first ``counted`` of ``n`` points: 4x, or up to :data:`MAX_GROWTH`x so that the pairs
+    extrapolated to all points (``nused * n / counted``: new pairs keep coming at the same rate)
+    fill at most a quarter of it. Fewer probes than at half load: the dense twin cloud's pass
+    is ~10 % faster in a table a quarter full than in one half full."""
+    grown = 4 * size
+    while grown < MAX_GROWTH * size and grown < 4 * nused * (n / counted):
+        grown *= 2
+    return grown
 
 
 @nb.njit(cache=True, nogil=True)
