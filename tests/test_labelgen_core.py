@@ -132,6 +132,78 @@ def test_direct_and_bucketed_counting_give_the_same_rows_in_the_same_order(monke
         assert count(xyz, np.full(len(xyz), 3), voxel_keys.ID_TO_INDEX, 5.0, 4, 16, vote)[3] == 70_000
 
 
+def _numpy_vote(xyz: np.ndarray, lab: np.ndarray, voxel_m: float, nbuckets: int):
+    """The vote by np.unique: rows ``(ijk, RELLIS id, support, offset)`` in the vote's row order (by
+    spatial bucket of 16 x 16-voxel tiles, then by the voxel's first voting point)."""
+    keep = (lab > 0) & (lab < 256)
+    keep[keep] = voxel_keys.ID_TO_INDEX[lab[keep]] != 255
+    g = xyz[keep] / voxel_m
+    ijk = np.floor(g).astype(np.int64)
+    idx = voxel_keys.ID_TO_INDEX[lab[keep]].astype(np.int64)
+    first_point = np.flatnonzero(keep)
+    vox, vinv = np.unique(ijk, axis=0, return_inverse=True)
+    pair, pinv, pcount = np.unique(vinv * 64 + idx, return_inverse=True, return_counts=True)
+    psum = np.stack([np.bincount(pinv, weights=(g - ijk)[:, a]) for a in range(3)], axis=1)
+    pvox, plab = pair // 64, pair % 64
+    best = np.lexsort((plab, -pcount, pvox))  # per voxel: most points, then smallest label index
+    best = best[np.r_[True, pvox[best][1:] != pvox[best][:-1]]]
+    vfirst = np.full(len(vox), len(xyz))
+    np.minimum.at(vfirst, vinv, first_point)
+    tx, ty = (vox[:, 0] + voxel_keys.XY_OFF) >> 4, (vox[:, 1] + voxel_keys.XY_OFF) >> 4
+    bucket = ((tx * 73856093) ^ (ty * 19349663)) & (nbuckets - 1)
+    order = np.lexsort((vfirst, bucket))
+    win = best[np.argsort(pvox[best])][order]
+    return (vox[order], voxel_keys.INDEX_TO_ID[plab[win]], pcount[win],
+            np.clip(psum[win] / pcount[win][:, None], 0.0, 1.0))
+
+
+@pytest.mark.parametrize("first_table, tables", [(1 << 11, [1 << 11]), (1 << 12, [1 << 12, 1 << 15]),
+                                                 (1 << 18, [1 << 18])])
+def test_dense_vote_matches_a_numpy_reference_rows_and_order(monkeypatch, first_table, tables):
+    # against np.unique, row for row: same voxels, labels and counts, centroids to float32
+    # rounding; the one pass into a table that grows 8x (from 4096 slots) or never grows, with the
+    # bucket order of its slots and the in-place vote, and the bucketed passes (a first table of
+    # 2048 slots fills with < 2 points per pair). Label ties (exact 2:2 voxels) go to the smallest id
+    rng = np.random.default_rng(7)
+    base = rng.uniform(-10, 10, size=(1500, 3)) * [1, 1, 0.05]
+    xyz = np.concatenate([base + rng.normal(0, 0.01, base.shape) for _ in range(60)])
+    lab = np.where(rng.random(len(xyz)) < 0.1, rng.choice(np.array([0, 3, 4, 19, 300]), len(xyz)),
+                   np.tile(rng.choice(np.array([3, 4, 19]), len(base)), 60)).astype(np.int64)
+    tie = (np.arange(40)[:, None] * [0.2, 0.0, 0.0] + [30.05, 30.05, 0.05]).repeat(4, axis=0)
+    xyz, lab = np.concatenate([xyz, tie]), np.concatenate([lab, np.tile([19, 4, 4, 19], 40)])
+    monkeypatch.setattr(voxel_keys, "FIRST_TABLE", first_table)
+    made, new_table = [], voxel_keys.new_table
+    monkeypatch.setattr(voxel_keys, "new_table", lambda size: made.append(size) or new_table(size))
+    vmap = voxel_vote(xyz, lab, 0.2)
+    assert made == tables
+    ijk, label, support, offset = _numpy_vote(xyz, lab, 0.2, voxel_keys.num_buckets(len(xyz)))
+    np.testing.assert_array_equal(vmap.ijk, ijk)
+    np.testing.assert_array_equal(vmap.label, label)
+    np.testing.assert_array_equal(vmap.support, support)
+    np.testing.assert_allclose(vmap.offset, offset, atol=2e-6)
+    tied = (ijk[:, 1] == 150) & (ijk[:, 2] == 0) & (ijk[:, 0] >= 150)
+    assert tied.sum() == 40 and np.all(label[tied] == 4) and np.all(support[tied] == 2)
+
+
+def test_table_growth_aims_at_a_quarter_of_the_extrapolated_pairs():
+    assert voxel_keys.grown_size(1 << 18, 131_000, 2_600_000, 10_000_000) == 1 << 21  # the dense twin
+    assert voxel_keys.grown_size(1 << 18, 131_000, 8_000_000, 10_000_000) == 1 << 20  # 4x at least
+    assert voxel_keys.grown_size(1 << 18, 131_000, 262_000, 10_000_000) == 1 << 21  # 8x at most
+
+
+def test_in_place_vote_follows_a_probing_run_across_the_table_end():
+    # a voxel whose pairs sit at the last slot and (wrapped) at slots 0, 1; another voxel between
+    # them: each winner lands in its voxel's first slot, the other pairs keep no points
+    table = voxel_keys.new_table(16)
+    voxel, other = 5 << voxel_keys.LABEL_BITS, 9 << voxel_keys.LABEL_BITS
+    for slot, key, count in ((15, voxel | 1, 2), (0, other | 3, 1), (1, voxel | 2, 5), (2, voxel | 4, 5), (3, other | 1, 1)):
+        table[slot] = (key, count, float(slot), 0.0, 0.0)
+    voxel_keys._vote_in_place(table)
+    assert table[15]["key"] == voxel | 2 and table[15]["count"] == 5 and table[15]["sx"] == 1.0
+    assert table[0]["key"] == other | 1 and table[0]["count"] == 1 and table[0]["sx"] == 3.0  # tie: smaller label
+    assert table["count"][[1, 2, 3]].tolist() == [0, 0, 0]
+
+
 def test_one_voxel_lands_on_the_design_pixel_through_the_extrinsics():
     size, res = 64, 0.5
     c = (size - 1) / 2
