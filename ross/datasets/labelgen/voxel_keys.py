@@ -37,12 +37,16 @@ XY_BITS, Z_BITS, LABEL_BITS = 22, 14, 5
 XY_OFF, Z_OFF = 1 << (XY_BITS - 1), 1 << (Z_BITS - 1)
 
 #: a table slot: a (voxel, label) pair, its point count and the sum of its points' in-voxel
-#: positions (24 B); ``key == -1``: empty
+#: positions (24 B); ``key == EMPTY``: empty
 PAIR_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("sx", np.float32), ("sy", np.float32),
                       ("sz", np.float32)])
+#: the key of an empty slot: no pair key is 0 (its low bits, the label index, are >= 1), so a table
+#: in freshly mapped (zeroed) memory is empty without being written
+EMPTY = 0
 #: points packed (and their table slots prefetched) before they are counted, in the direct pass
 GROUP = 64
-#: slots of the direct pass's first table (6 MB; fewer for fewer points); it grows 4x when half full
+#: slots of the direct pass's first table (6 MB; fewer for fewer points); it grows 4-8x when half full
+#: (:func:`grown_size`)
 FIRST_TABLE = 1 << 18
 #: most a table grows at once (:func:`grown_size`)
 MAX_GROWTH = 8
@@ -125,17 +129,15 @@ def new_table(size: int) -> np.ndarray:
 
     A large one is freshly mapped memory with transparent huge pages asked for (Linux), so that
     its random accesses need fewer TLB entries; measured, the dense vote is ~5-10 % faster than
-    with a table in reused heap memory (which keeps its small pages).
+    with a table in reused heap memory (which keeps its small pages). Mapped memory reads as
+    zeros, i.e. empty slots (:data:`EMPTY`): the table is not written before it is used.
     """
     nbytes = size * PAIR_SLOT.itemsize
     if nbytes >= HUGE_TABLE_BYTES and hasattr(mmap, "MADV_HUGEPAGE"):
         memory = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
         memory.madvise(mmap.MADV_HUGEPAGE)
-        table = np.frombuffer(memory, dtype=PAIR_SLOT)
-    else:
-        table = np.empty(size, dtype=PAIR_SLOT)
-    table["key"] = -1
-    return table
+        return np.frombuffer(memory, dtype=PAIR_SLOT)
+    return np.zeros(size, dtype=PAIR_SLOT)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -150,7 +152,7 @@ def _find(pairs, key, mask):
     s = _slot(key, mask)
     while True:
         k = pairs[s].key
-        if k == key or k == -1:
+        if k == key or k == EMPTY:
             return s
         s = (s + 1) & mask
 
@@ -211,7 +213,7 @@ def _best_of_voxel(pairs, first, mask):
     bc = pairs[first].count
     voxel = pairs[first].key >> LABEL_BITS
     s = (first + 1) & mask
-    while pairs[s].key != -1:
+    while pairs[s].key != EMPTY:
         k = pairs[s].key
         if k >> LABEL_BITS == voxel:
             c = pairs[s].count
@@ -230,11 +232,11 @@ def _vote_in_place(pairs):
     at its start, so the first pair met of each voxel is its first one."""
     mask = np.int64(pairs.shape[0] - 1)
     start = 0
-    while pairs[start].key != -1:
+    while pairs[start].key != EMPTY:
         start += 1
     for t in range(1, pairs.shape[0] + 1):
         s = (start + t) & mask
-        if pairs[s].key == -1 or pairs[s].count == 0:
+        if pairs[s].key == EMPTY or pairs[s].count == 0:
             continue
         best, bc = _best_of_voxel(pairs, s, mask)
         if best != s:
@@ -257,7 +259,7 @@ def _write(pair, count, out_keys, out_counts, out_sums, m):
 def _clear(pairs, used, nused):
     """Empty the listed slots (cost ~ the pairs, not the table)."""
     for u in range(nused):
-        pairs[used[u]].key = -1
+        pairs[used[u]].key = EMPTY
 
 
 def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel: float, tile_shift: int,
@@ -309,8 +311,8 @@ def grown_size(size: int, nused: int, counted: int, n: int) -> int:
 @nb.njit(cache=True, nogil=True)
 def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, start, stop):
     """Count points ``start .. stop - 1`` in point order into one table ``pairs`` (``used`` lists
-    its ``nused`` slots in first-seen order, ``seen`` their keys); stops early when the table is half full
-    (:func:`_half_full`).
+    its ``nused`` slots in first-seen order, ``seen`` their keys); stops early when the table is
+    half full (:func:`_half_full`).
 
     Returns ``(next point, nused, bad)``, ``bad`` = index of a non-finite or out-of-range point,
     else -1. In groups of :data:`GROUP` points: pack the keys and prefetch their slots, then count
@@ -342,7 +344,7 @@ def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, start, 
             if key == -1:
                 continue
             s = _find(pairs, key, mask)
-            if pairs[s].key == -1:
+            if pairs[s].key == EMPTY:
                 _claim(pairs, s, key)
                 used[nused] = s
                 seen[nused] = key
@@ -498,9 +500,7 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
     cap = 1024
     while cap < 2 * biggest:
         cap *= 2
-    pairs = np.empty(cap, dtype=PAIR_SLOT)
-    for s in range(cap):
-        pairs[s].key = -1
+    pairs = np.zeros(cap, dtype=PAIR_SLOT)  # all EMPTY
     used = np.empty(cap, dtype=np.int64)
     m = 0
     for b in range(nbuckets):
@@ -516,7 +516,7 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
         for j in range(lo, hi):
             key = sorted_keys[j]
             s = _find(pairs, key, mask)
-            if pairs[s].key == -1:
+            if pairs[s].key == EMPTY:
                 _claim(pairs, s, key)
                 used[nused] = s
                 nused += 1
