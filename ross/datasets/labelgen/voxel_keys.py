@@ -37,13 +37,19 @@ XY_BITS, Z_BITS, LABEL_BITS = 22, 14, 5
 XY_OFF, Z_OFF = 1 << (XY_BITS - 1), 1 << (Z_BITS - 1)
 
 #: a table slot: a (voxel, label) pair, its point count and the sum of its points' in-voxel
-#: positions (24 B); ``key == -1``: empty
+#: positions (24 B); ``key == EMPTY``: empty
 PAIR_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("sx", np.float32), ("sy", np.float32),
                       ("sz", np.float32)])
+#: the key of an empty slot: no pair key is 0 (its low bits, the label index, are >= 1), so a table
+#: in freshly mapped (zeroed) memory is empty without being written
+EMPTY = 0
 #: points packed (and their table slots prefetched) before they are counted, in the direct pass
 GROUP = 64
-#: slots of the direct pass's first table (6 MB; fewer for fewer points); it grows 4x when half full
+#: slots of the direct pass's first table (6 MB; fewer for fewer points); it grows 4-8x when half full
+#: (:func:`grown_size`)
 FIRST_TABLE = 1 << 18
+#: most a table grows at once (:func:`grown_size`)
+MAX_GROWTH = 8
 #: tables at least this large get their own huge-page mapping (:func:`new_table`)
 HUGE_TABLE_BYTES = 1 << 22
 
@@ -123,17 +129,15 @@ def new_table(size: int) -> np.ndarray:
 
     A large one is freshly mapped memory with transparent huge pages asked for (Linux), so that
     its random accesses need fewer TLB entries; measured, the dense vote is ~5-10 % faster than
-    with a table in reused heap memory (which keeps its small pages).
+    with a table in reused heap memory (which keeps its small pages). Mapped memory reads as
+    zeros, i.e. empty slots (:data:`EMPTY`): the table is not written before it is used.
     """
     nbytes = size * PAIR_SLOT.itemsize
     if nbytes >= HUGE_TABLE_BYTES and hasattr(mmap, "MADV_HUGEPAGE"):
         memory = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
         memory.madvise(mmap.MADV_HUGEPAGE)
-        table = np.frombuffer(memory, dtype=PAIR_SLOT)
-    else:
-        table = np.empty(size, dtype=PAIR_SLOT)
-    table["key"] = -1
-    return table
+        return np.frombuffer(memory, dtype=PAIR_SLOT)
+    return np.zeros(size, dtype=PAIR_SLOT)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -148,7 +152,7 @@ def _find(pairs, key, mask):
     s = _slot(key, mask)
     while True:
         k = pairs[s].key
-        if k == key or k == -1:
+        if k == key or k == EMPTY:
             return s
         s = (s + 1) & mask
 
@@ -173,38 +177,71 @@ def _accumulate(slot, weight, fx, fy, fz):
 
 
 @nb.njit(cache=True, nogil=True)
-def _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m):
+def _emit(pairs, used, nused, mask, vote, scan, out_keys, out_counts, out_sums, m):
     """Write the listed pairs at output rows ``m, m + 1, ...`` in the order they were listed (first
     seen first); returns the next free row. ``vote``: one row per voxel instead, at its first
-    listed pair: the pair with most points, ties -> smallest label index (the key's low bits).
+    listed pair: the pair with most points, ties -> smallest label index (the key's low bits);
+    listed pairs with no points are skipped (their voxel was written at an earlier pair).
 
-    A voxel's pairs lie in one probing run (:func:`_slot`), its first listed pair before the
-    others (they were placed later, past it), so the vote scans on from that pair to the next
-    empty slot. It zeroes the counts of the voxel's pairs, which marks the voxel as written
-    (every pair holds at least one point).
+    ``scan``: find each voxel's winner here (:func:`_best_of_voxel`, from its first listed pair);
+    else the winners are already in place (:func:`_vote_in_place`), and only the listed slots are
+    read (those :data:`GROUP` ahead prefetched).
     """
     for u in range(nused):
         if u + GROUP < nused:
             _prefetch(pairs, used[u + GROUP])
         best = used[u]
         bc = pairs[best].count
-        if not vote:
-            m = _write(pairs[best], bc, out_keys, out_counts, out_sums, m)
+        if vote and bc == 0:
             continue
-        if bc == 0:
-            continue  # this voxel was written at an earlier pair
-        voxel = pairs[best].key >> LABEL_BITS
-        s = (best + 1) & mask
-        while pairs[s].key != -1:
-            k = pairs[s].key
-            if k >> LABEL_BITS == voxel:
-                c = pairs[s].count
-                if c > bc or (c == bc and k < pairs[best].key):
-                    best, bc = s, c
-                pairs[s].count = 0
-            s = (s + 1) & mask
+        if vote and scan:
+            best, bc = _best_of_voxel(pairs, best, mask)
         m = _write(pairs[best], bc, out_keys, out_counts, out_sums, m)
     return m
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _best_of_voxel(pairs, first, mask):
+    """``(slot, count)`` of the pair with most points of the voxel whose first pair is at slot
+    ``first`` (ties -> smallest label index); zeroes the counts of the voxel's other pairs, which
+    marks them as voted (every pair holds at least one point).
+
+    A voxel's pairs lie in one probing run (:func:`_slot`), its first pair (the first claimed)
+    before the others (they were placed later, past it): the scan goes on to the next empty slot.
+    """
+    best = first
+    bc = pairs[first].count
+    voxel = pairs[first].key >> LABEL_BITS
+    s = (first + 1) & mask
+    while pairs[s].key != EMPTY:
+        k = pairs[s].key
+        if k >> LABEL_BITS == voxel:
+            c = pairs[s].count
+            if c > bc or (c == bc and k < pairs[best].key):
+                best, bc = s, c
+            pairs[s].count = 0
+        s = (s + 1) & mask
+    return best, bc
+
+
+@nb.njit(cache=True, nogil=True)
+def _vote_in_place(pairs):
+    """The vote of every voxel of a table (at most half full), in one sequential pass over its
+    slots: each voxel's winning pair (:func:`_best_of_voxel`) is copied into the voxel's first
+    slot, its other pairs keep no points. Scanning from an empty slot, a probing run is entered
+    at its start, so the first pair met of each voxel is its first one."""
+    mask = np.int64(pairs.shape[0] - 1)
+    start = 0
+    while pairs[start].key != EMPTY:
+        start += 1
+    for t in range(1, pairs.shape[0] + 1):
+        s = (start + t) & mask
+        if pairs[s].key == EMPTY or pairs[s].count == 0:
+            continue
+        best, bc = _best_of_voxel(pairs, s, mask)
+        if best != s:
+            pairs[s] = pairs[best]
+        pairs[s].count = bc
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -222,7 +259,7 @@ def _write(pair, count, out_keys, out_counts, out_sums, m):
 def _clear(pairs, used, nused):
     """Empty the listed slots (cost ~ the pairs, not the table)."""
     for u in range(nused):
-        pairs[used[u]].key = -1
+        pairs[used[u]].key = EMPTY
 
 
 def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel: float, tile_shift: int,
@@ -240,28 +277,42 @@ def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel
     n = len(xyz)
     pairs = new_table(min(FIRST_TABLE, 1 << int(2 * (n + GROUP) - 1).bit_length()))  # fewer points: never grows
     used = np.empty(len(pairs) // 2, dtype=np.int64)
+    seen = np.empty(len(pairs) // 2, dtype=np.int64)
     i = nused = 0
     while i < n:
-        i, nused, bad = _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, i, n)
+        i, nused, bad = _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, i, n)
         if bad >= 0:
             return np.empty(0, np.int64), np.empty(0, np.uint32), np.empty((0, 3), np.float32), bad
         if i == n:
             break
         if 2 * nused > i:  # half full, and fewer than 2 points per pair so far
             return _count_bucketed(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote)
-        grown = new_table(4 * len(pairs))
+        grown = new_table(grown_size(len(pairs), nused, i, n))
         used = np.concatenate([used, np.empty(len(grown) // 2 - len(used), dtype=np.int64)])
-        _rehash(pairs, used, nused, grown)
+        seen = np.concatenate([seen, np.empty(len(grown) // 2 - len(seen), dtype=np.int64)])
+        _rehash(pairs, used, seen, nused, grown)
         pairs = grown
-    keys, counts, sums = _direct_output(pairs, used, nused, vote, tile_shift, nbuckets)
+    keys, counts, sums = _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets)
     return keys, counts, sums, -1
 
 
+def grown_size(size: int, nused: int, counted: int, n: int) -> int:
+    """Slots of the table that replaces a half-full one of ``size`` slots holding ``nused`` pairs of
+    the first ``counted`` of ``n`` points: 4x, or up to :data:`MAX_GROWTH`x so that the pairs
+    extrapolated to all points (``nused * n / counted``: new pairs keep coming at the same rate)
+    fill at most a quarter of it. Fewer probes than at half load: the dense twin cloud's pass
+    is ~10 % faster in a table a quarter full than in one half full."""
+    grown = 4 * size
+    while grown < MAX_GROWTH * size and grown < 4 * nused * (n / counted):
+        grown *= 2
+    return grown
+
+
 @nb.njit(cache=True, nogil=True)
-def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, start, stop):
+def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, start, stop):
     """Count points ``start .. stop - 1`` in point order into one table ``pairs`` (``used`` lists
-    its ``nused`` slots in first-seen order); stops early when the table is half full
-    (:func:`_half_full`).
+    its ``nused`` slots in first-seen order, ``seen`` their keys); stops early when the table is
+    half full (:func:`_half_full`).
 
     Returns ``(next point, nused, bad)``, ``bad`` = index of a non-finite or out-of-range point,
     else -1. In groups of :data:`GROUP` points: pack the keys and prefetch their slots, then count
@@ -293,9 +344,10 @@ def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, start, stop):
             if key == -1:
                 continue
             s = _find(pairs, key, mask)
-            if pairs[s].key == -1:
+            if pairs[s].key == EMPTY:
                 _claim(pairs, s, key)
                 used[nused] = s
+                seen[nused] = key
                 nused += 1
             _accumulate(pairs[s], np.uint32(1), fracs[j, 0], fracs[j, 1], fracs[j, 2])
         i += g
@@ -303,11 +355,15 @@ def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, nused, start, stop):
 
 
 @nb.njit(cache=True, nogil=True)
-def _rehash(old, used, nused, new):
-    """Move the ``nused`` listed pairs of ``old`` into the empty table ``new``, in listed order (so
-    each voxel's first pair stays first in its run); ``used`` is rewritten with the new slots."""
+def _rehash(old, used, seen, nused, new):
+    """Move the ``nused`` listed pairs of ``old`` (slots ``used``, keys ``seen``) into the empty
+    table ``new``, in listed order (so each voxel's first pair stays first in its run); ``used`` is
+    rewritten with the new slots. The old and new slots :data:`GROUP` pairs ahead are prefetched."""
     mask = np.int64(new.shape[0] - 1)
     for u in range(nused):
+        if u + GROUP < nused:
+            _prefetch(old, used[u + GROUP])
+            _prefetch(new, _slot(seen[u + GROUP], mask))
         pair = old[used[u]]
         s = _find(new, pair.key, mask)
         new[s] = pair
@@ -315,32 +371,42 @@ def _rehash(old, used, nused, new):
 
 
 @nb.njit(cache=True, nogil=True)
-def _direct_output(pairs, used, nused, vote, tile_shift, nbuckets):
-    """The direct path's pairs (or votes) in the bucketed path's order: by bucket, then first seen
-    (a stable counting sort of the emitted rows, which :func:`_emit` writes first seen first)."""
+def _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets):
+    """The direct path's pairs (or votes) in the bucketed path's order: by bucket, then first seen.
+    The listed slots are put in that order first (a stable counting sort of ``used`` by the bucket
+    of its key in ``seen``: 8 bytes moved per pair), the votes are found in one sequential pass over
+    the table (:func:`_vote_in_place`), then :func:`_emit` writes the rows in that order."""
     mask = np.int64(pairs.shape[0] - 1)
+    hist = _bucket_starts(seen[:nused], tile_shift, nbuckets)
+    bmask = np.int64(nbuckets - 1)
+    order = np.empty(nused, dtype=np.int64)
+    for u in range(nused):
+        b = _key_bucket(seen[u], tile_shift, bmask)
+        order[hist[b]] = used[u]
+        hist[b] += 1
     keys = np.empty(nused, dtype=np.int64)
     counts = np.empty(nused, dtype=np.uint32)
     sums = np.empty((nused, 3), dtype=np.float32)
-    m = _emit(pairs, used, nused, mask, vote, keys, counts, sums, 0)
+    if vote:
+        _vote_in_place(pairs)
+    m = _emit(pairs, order, nused, mask, vote, False, keys, counts, sums, 0)
+    if m < nused // 2:
+        return keys[:m].copy(), counts[:m].copy(), sums[:m].copy()
+    return keys[:m], counts[:m], sums[:m]
+
+
+@nb.njit(cache=True, nogil=True)
+def _bucket_starts(keys, tile_shift, nbuckets):
+    """``(nbuckets + 1,)`` first row of each bucket (:func:`_key_bucket`) when the entries of
+    ``keys`` (-1 = skip) are grouped by bucket; the last entry is the number of entries kept."""
     bmask = np.int64(nbuckets - 1)
-    fill = np.zeros(nbuckets, dtype=np.int64)
-    for r in range(m):
-        fill[_key_bucket(keys[r], tile_shift, bmask)] += 1
-    start = 0
+    hist = np.zeros(nbuckets + 1, dtype=np.int64)
+    for i in range(keys.shape[0]):
+        if keys[i] != -1:
+            hist[_key_bucket(keys[i], tile_shift, bmask) + 1] += 1
     for b in range(nbuckets):
-        start, fill[b] = start + fill[b], start
-    out_keys = np.empty(m, dtype=np.int64)
-    out_counts = np.empty(m, dtype=np.uint32)
-    out_sums = np.empty((m, 3), dtype=np.float32)
-    for r in range(m):
-        b = _key_bucket(keys[r], tile_shift, bmask)
-        j = fill[b]
-        fill[b] = j + 1
-        out_keys[j] = keys[r]
-        out_counts[j] = counts[r]
-        out_sums[j] = sums[r]
-    return out_keys, out_counts, out_sums
+        hist[b + 1] += hist[b]
+    return hist
 
 
 @nb.njit(cache=True, nogil=True)
@@ -355,12 +421,7 @@ def reduce_pairs(keys, weights, sums, tile_shift, nbuckets, vote):
     n = keys.shape[0]
     unit = weights.shape[0] == 0
     bmask = np.int64(nbuckets - 1)
-    hist = np.zeros(nbuckets + 1, dtype=np.int64)
-    for i in range(n):
-        if keys[i] != -1:
-            hist[_key_bucket(keys[i], tile_shift, bmask) + 1] += 1
-    for b in range(nbuckets):
-        hist[b + 1] += hist[b]
+    hist = _bucket_starts(keys, tile_shift, nbuckets)
     total = hist[nbuckets]
     sorted_keys = np.empty(total, dtype=np.int64)
     sorted_w = np.empty(0 if unit else total, dtype=np.uint32)
@@ -439,9 +500,7 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
     cap = 1024
     while cap < 2 * biggest:
         cap *= 2
-    pairs = np.empty(cap, dtype=PAIR_SLOT)
-    for s in range(cap):
-        pairs[s].key = -1
+    pairs = np.zeros(cap, dtype=PAIR_SLOT)  # all EMPTY
     used = np.empty(cap, dtype=np.int64)
     m = 0
     for b in range(nbuckets):
@@ -457,13 +516,13 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
         for j in range(lo, hi):
             key = sorted_keys[j]
             s = _find(pairs, key, mask)
-            if pairs[s].key == -1:
+            if pairs[s].key == EMPTY:
                 _claim(pairs, s, key)
                 used[nused] = s
                 nused += 1
             _accumulate(pairs[s], np.uint32(1) if unit else sorted_w[j], sorted_sums[j, 0], sorted_sums[j, 1],
                         sorted_sums[j, 2])
-        m = _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m)
+        m = _emit(pairs, used, nused, mask, vote, True, out_keys, out_counts, out_sums, m)
         _clear(pairs, used, nused)
     if m < total // 2:
         return out_keys[:m].copy(), out_counts[:m].copy(), out_sums[:m].copy()
