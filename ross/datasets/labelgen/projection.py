@@ -43,7 +43,7 @@ from ross.datasets.labelgen.voxel_keys import ID_TO_INDEX, INDEX_TO_ID
 from ross.datasets.labelgen.vote import VoxelMap
 from ross.errors import RossConfigError
 from ross.geometry import invert
-from ross.sensors.navtech import PolarScan, grid_coordinates, xy_to_pixel
+from ross.sensors.navtech import PolarScan, grid_coordinates
 from ross.taxonomy import GROUND, rellis_id
 
 NUM_LABELS = len(INDEX_TO_ID)
@@ -183,22 +183,20 @@ def project_labels(points_radar: np.ndarray, labels: np.ndarray, size_px: int, r
     of each valid pixel: the least age of the voxels its rule looked at (those within the height
     band, and the beam for beam rules); a pixel grown by ``valid_dilation_px`` takes the age of the
     pixel it took its label from."""
-    x, y, z = points_radar[:, 0], points_radar[:, 1], points_radar[:, 2]
-    row, col = xy_to_pixel(x, y, size_px, resolution_m)
-    keep = (row >= 0) & (row < size_px) & (col >= 0) & (col < size_px)
-    keep &= (z >= cfg.height_band_m[0]) & (z <= cfg.height_band_m[1])
     rule = RULES[cfg.rule]
-    if rule.beam_only:
-        el = np.degrees(np.arctan2(z, np.hypot(x, y)))
-        keep &= (el >= cfg.beam_deg[0]) & (el <= cfg.beam_deg[1])
-    start, members = _group_by_pixel((row * size_px + col)[keep], size_px * size_px)
-    columns = Columns(start, members, ID_TO_INDEX[labels[keep]].astype(np.int64), z[keep], cfg.ground_index_mask())
+    points = np.asarray(points_radar)
+    if points.dtype not in (np.float32, np.float64):  # numpy's arithmetic on them is float64's
+        points = points.astype(np.float64)
+    pix = _voxel_pixels(points, size_px, resolution_m, cfg, rule.beam_only)
+    start, members, kept = _group_by_pixel(pix, size_px * size_px)
+    label_idx, z = _kept_columns(kept, np.asarray(labels), points, ID_TO_INDEX)
+    columns = Columns(start, members, label_idx, z, cfg.ground_index_mask())
     support = start[1:] > start[:-1]
     label = np.where(support, INDEX_TO_ID[rule.choose(columns)], 0).reshape(size_px, size_px)
     valid = support.reshape(size_px, size_px)
     age = None
     if voxel_age_s is not None:
-        age = _least_per_pixel(np.asarray(voxel_age_s, np.float32)[keep], start, members).reshape(size_px, size_px)
+        age = _least_per_pixel(np.asarray(voxel_age_s, np.float32), start, members, kept).reshape(size_px, size_px)
     if cfg.valid_dilation_px > 0 and valid.any():
         dist, (ii, jj) = ndimage.distance_transform_edt(~valid, return_indices=True)
         grow = (dist <= cfg.valid_dilation_px) & ~valid
@@ -216,12 +214,23 @@ def project_labels(points_radar: np.ndarray, labels: np.ndarray, size_px: int, r
     return ProjectedLabels(label, valid, age)
 
 
-def _least_per_pixel(values: np.ndarray, start: np.ndarray, members: np.ndarray) -> np.ndarray:
-    """``(P,)`` float32 least of ``values[members[start[q]:start[q + 1]]]`` per pixel ``q`` (NaN if empty)."""
-    out = np.full(len(start) - 1, np.nan, dtype=np.float32)
-    filled = start[1:] > start[:-1]
-    if filled.any():
-        out[filled] = np.minimum.reduceat(values[members], start[:-1][filled])
+@nb.njit(cache=True, nogil=True)
+def _least_per_pixel(values, start, members, kept):
+    """``(P,)`` float32 least of ``values[kept[members[start[q]:start[q + 1]]]]`` per pixel ``q`` (NaN
+    if empty or if one of them is NaN, as ``np.minimum``)."""
+    out = np.full(start.shape[0] - 1, np.nan, dtype=np.float32)
+    for q in range(out.shape[0]):
+        lo, hi = start[q], start[q + 1]
+        if lo == hi:
+            continue
+        least = values[kept[members[lo]]]
+        for m in range(lo + 1, hi):
+            v = values[kept[members[m]]]
+            if v < least or np.isnan(v):
+                least = v
+            if np.isnan(least):
+                break
+        out[q] = least
     return out
 
 
@@ -291,21 +300,113 @@ def highest(columns: Columns) -> np.ndarray:
     return _column_highest(columns.start, columns.members, columns.label_idx, columns.z, columns.ground, NUM_LABELS)
 
 
+#: elevations (deg) farther than this from a beam edge are decided in float64 (a float32 elevation
+#: is within ~1e-5 deg of the exact one); nearer ones by numpy's own float32 expression
+_BEAM_MARGIN_DEG = 1e-3
+
+
+def _voxel_pixels(points: np.ndarray, size_px: int, resolution_m: float, cfg: ProjectionConfig,
+                  beam_only: bool) -> np.ndarray:
+    """``(K,)`` int64 flat pixel (row-major) of each voxel, -1 where it is left out: outside the grid
+    (:func:`~ross.sensors.navtech.xy_to_pixel`), the height band or (``beam_only``) the beam.
+
+    Every comparison is made in the type numpy gives the same expressions on ``points`` (NEP 50: a
+    Python float takes the points' float type), so the pixels are numpy's bit for bit.
+    """
+    dt = points.dtype.type
+    res = _weak(resolution_m, dt)
+    c = _weak((size_px - 1) / 2.0, np.result_type(dt, res).type)
+    half = np.result_type(dt, res, c).type(0.5)
+    band = [_weak(v, dt) for v in cfg.height_band_m]
+    beam = [float(_weak(v, dt)) for v in cfg.beam_deg]
+    pix, undecided = _pixels_in_band(points, size_px, res, c, half, band[0], band[1], beam_only, beam[0], beam[1],
+                                     _BEAM_MARGIN_DEG)
+    if len(undecided):
+        el = _elevation_deg(points[undecided])
+        pix[undecided[~((el >= cfg.beam_deg[0]) & (el <= cfg.beam_deg[1]))]] = -1
+    return pix
+
+
+def _weak(value: Any, dtype: type) -> Any:
+    """``value`` as numpy combines it with an array of float type ``dtype``: a Python number takes
+    ``dtype``, a numpy scalar keeps its own type."""
+    return dtype(value) if isinstance(value, (int, float)) else value
+
+
+def _elevation_deg(points: np.ndarray) -> np.ndarray:
+    """Elevation (deg) of radar-frame points ``(K, 3)``, in their float type."""
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    return np.degrees(np.arctan2(z, np.hypot(x, y)))
+
+
+@nb.njit(cache=True, nogil=True)
+def _pixels_in_band(points, size_px, res, c, half, z_lo, z_hi, beam, el_lo, el_hi, margin):
+    """:func:`_voxel_pixels`' pass: ``(pix (K,), undecided (U,))``; with ``beam`` the voxels within
+    ``margin`` of an edge ``el_lo, el_hi`` (deg) keep their pixel and are listed in ``undecided``."""
+    n = points.shape[0]
+    pix = np.full(n, -1, dtype=np.int64)
+    undecided = np.empty(n if beam else 0, dtype=np.int64)
+    nu = 0
+    for k in range(n):
+        x, y, z = points[k, 0], points[k, 1], points[k, 2]
+        if not (z >= z_lo and z <= z_hi):
+            continue
+        row = np.floor(c - x / res + half)
+        col = np.floor(c - y / res + half)
+        if not (row >= 0 and row < size_px and col >= 0 and col < size_px):
+            continue
+        if beam:
+            el = np.degrees(np.arctan2(np.float64(z), np.hypot(np.float64(x), np.float64(y))))
+            if el < el_lo - margin or el > el_hi + margin:
+                continue
+            if not (el >= el_lo + margin and el <= el_hi - margin):  # near an edge (or NaN)
+                undecided[nu] = k
+                nu += 1
+        pix[k] = np.int64(row) * size_px + np.int64(col)
+    return pix, undecided[:nu]
+
+
 @nb.njit(cache=True, nogil=True)
 def _group_by_pixel(pix, num_pixels):
-    """Counting sort of voxels by pixel (stable: input order kept): ``(start (P + 1,), members (K,))``."""
+    """Counting sort of the voxels with ``pix >= 0`` by pixel (stable: input order kept):
+    ``(start (P + 1,), members (K',), kept (K',))``, ``members`` indexing ``kept``, the voxels' indices."""
     n = pix.shape[0]
     start = np.zeros(num_pixels + 1, dtype=np.int64)
+    m = 0
     for k in range(n):
-        start[pix[k] + 1] += 1
+        if pix[k] >= 0:
+            start[pix[k] + 1] += 1
+            m += 1
     for q in range(num_pixels):
         start[q + 1] += start[q]
-    members = np.empty(n, dtype=np.int64)
+    members = np.empty(m, dtype=np.int64)
+    kept = np.empty(m, dtype=np.int64)
     fill = start[:-1].copy()
+    j = 0
     for k in range(n):
-        members[fill[pix[k]]] = k
-        fill[pix[k]] += 1
-    return start, members
+        p = pix[k]
+        if p >= 0:
+            kept[j] = k
+            members[fill[p]] = j
+            fill[p] += 1
+            j += 1
+    return start, members, kept
+
+
+@nb.njit(cache=True, nogil=True)
+def _kept_columns(kept, labels, points, id_to_index):
+    """Label index ``(K',)`` int64 and height ``(K',)`` of the voxels ``kept``."""
+    m = kept.shape[0]
+    label_idx = np.empty(m, dtype=np.int64)
+    z = np.empty(m, dtype=points.dtype)
+    for j in range(m):
+        k = kept[j]
+        lab = labels[k]
+        if lab < 0 or lab >= id_to_index.shape[0]:
+            raise IndexError("a voxel label is not a RELLIS-3D id")
+        label_idx[j] = id_to_index[lab]
+        z[j] = points[k, 2]
+    return label_idx, z
 
 
 @nb.njit(cache=True, nogil=True)
