@@ -404,3 +404,23 @@ def test_age_channel_and_refinement_stage(raw, labelled, tmp_path):
     with pytest.raises(RossConfigError, match="options of refine: consistency, learned, none"):
         generate_labels(_cfg(raw, tmp_path / "bad", refine={"kind": "sharpen"}))
     assert not (tmp_path / "bad").exists() or not list((tmp_path / "bad").glob("*.h5"))
+
+
+def test_the_longest_sequences_start_first_and_the_summary_keeps_their_order(tmp_path, monkeypatch):
+    """On more sequences than workers the long ones start first (the last to start are short, so the
+    workers end together); the run's summary lists them as before."""
+    from ross.datasets.labelgen import runner
+
+    for name, n in (("a", 2), ("b", 4), ("c", 3)):
+        write_synthetic_sequence(tmp_path / "raw" / name, radar_scans=n, seed=0)
+    started = []
+
+    def run_jobs(fn, jobs, **kw):
+        started.extend(job[1] for job in jobs)
+        return [{"name": job[1]} for job in jobs]
+
+    monkeypatch.setattr(runner, "run_jobs", run_jobs)
+    out = runner._run_all(_cfg(tmp_path / "raw", tmp_path / "h5"), [(n, tmp_path / f"{n}.h5") for n in "abc"])
+    assert started == ["b", "c", "a"]
+    assert list(out) == ["a", "b", "c"] and all(out[n]["name"] == n for n in out)
+    assert runner.longest_first([5, None, 7, 5]) == [2, 0, 3, 1]

@@ -177,11 +177,19 @@ def _run_all(cfg: dict[str, Any], todo: list[tuple[str, Path]]) -> dict[str, Any
     source = open_source(cfg)
     steps = [run_steps(cfg, source.open(name)) for name, _ in todo]
     total = None if None in steps else sum(steps)
+    order = longest_first(steps)
     # spawn (not fork): safe with threads (torch, numba) in the parent; the entry script needs the
     # usual `if __name__ == "__main__":` guard, as for any multiprocessing program
-    stats = run_jobs(_run_one, [(cfg, name, str(path), total) for name, path in todo], workers=workers,
+    stats = run_jobs(_run_one, [(cfg, todo[i][0], str(todo[i][1]), total) for i in order], workers=workers,
                      start_method="spawn", progress=bool(cfg.get("progress", True)))
-    return {name: st for (name, _), st in zip(todo, stats)}
+    by_name = {todo[i][0]: st for i, st in zip(order, stats)}
+    return {name: by_name[name] for name, _ in todo}
+
+
+def longest_first(steps: list[int | None]) -> list[int]:
+    """The order to start jobs of ``steps`` each: the most first (ties keep their order, unknown
+    sizes come last), so that the last jobs to start are short and the workers end close together."""
+    return sorted(range(len(steps)), key=lambda i: -(steps[i] or 0))
 
 
 def _write_splits(out_dir: Path, source: Source, names: list[str], cfg: Mapping[str, Any]) -> None:
