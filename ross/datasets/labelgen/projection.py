@@ -109,8 +109,8 @@ def voxel_indices_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Tr
     """:func:`voxels_in_radar_frame` with the voxels' indices into ``vmap`` ``(K,)`` instead of their labels."""
     T0 = radar_traj.at(scan.stamp_us)[0]
     half = (size_px / 2.0) * resolution_m
-    idx = vmap.near(T0[0, 3], T0[1, 3], half * 1.05 + 1.0)
-    if len(idx) == 0:
+    spans = vmap.near_spans(T0[0, 3], T0[1, 3], half * 1.05 + 1.0)
+    if len(spans) == 0:
         return np.zeros((0, 3), np.float32), np.zeros(0, np.int64)
     if per_azimuth_pose:
         az = np.asarray(scan.azimuth_rad, dtype=np.float64)
@@ -119,41 +119,44 @@ def voxel_indices_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Tr
         az_sorted = az[order]
     else:
         T_inv, az_sorted = np.zeros((0, 3, 4)), np.zeros(0)
-    return _to_radar_frame(vmap.centres(centroid=centroid), idx, invert(T0)[:3, :], half + resolution_m,
+    return _to_radar_frame(vmap.centres(centroid=centroid), spans, invert(T0)[:3, :], half + resolution_m,
                            az_sorted, np.ascontiguousarray(T_inv))
 
 
 @nb.njit(cache=True, nogil=True)
-def _to_radar_frame(world, idx, T0_inv, lim, az_sorted, T_inv):
-    """World positions ``world[idx]`` -> radar frame through ``T0_inv (3, 4)``, keeping those with
-    ``|x|, |y| <= lim``; with azimuths (sorted, ``T_inv (A, 3, 4)`` in the same order) each point
-    is then moved by the inverse pose of the azimuth nearest its bearing."""
-    n = len(idx)
+def _to_radar_frame(world, spans, T0_inv, lim, az_sorted, T_inv):
+    """World positions ``world[i]``, ``i`` in the runs ``spans (S, 2)`` ``[start, end)``, -> radar
+    frame through ``T0_inv (3, 4)``, keeping those with ``|x|, |y| <= lim``; with azimuths (sorted,
+    ``T_inv (A, 3, 4)`` in the same order) each point is then moved by the inverse pose of the
+    azimuth nearest its bearing."""
+    n = 0
+    for s in range(spans.shape[0]):
+        n += spans[s, 1] - spans[s, 0]
     out = np.empty((n, 3), dtype=np.float32)
     kept = np.empty(n, dtype=np.int64)
     na = len(az_sorted)
     two_pi = 2.0 * np.pi
     m = 0
-    for k in range(n):
-        i = idx[k]
-        wx, wy, wz = world[i, 0], world[i, 1], world[i, 2]
-        x = T0_inv[0, 0] * wx + T0_inv[0, 1] * wy + T0_inv[0, 2] * wz + T0_inv[0, 3]
-        y = T0_inv[1, 0] * wx + T0_inv[1, 1] * wy + T0_inv[1, 2] * wz + T0_inv[1, 3]
-        if abs(x) > lim or abs(y) > lim:
-            continue
-        z = T0_inv[2, 0] * wx + T0_inv[2, 1] * wy + T0_inv[2, 2] * wz + T0_inv[2, 3]
-        if na > 0:
-            ang = np.arctan2(y, x)
-            if ang < 0.0:
-                ang += two_pi
-            a = nearest_azimuth(az_sorted, ang)
-            R = T_inv[a]
-            x = R[0, 0] * wx + R[0, 1] * wy + R[0, 2] * wz + R[0, 3]
-            y = R[1, 0] * wx + R[1, 1] * wy + R[1, 2] * wz + R[1, 3]
-            z = R[2, 0] * wx + R[2, 1] * wy + R[2, 2] * wz + R[2, 3]
-        out[m, 0], out[m, 1], out[m, 2] = x, y, z
-        kept[m] = i
-        m += 1
+    for s in range(spans.shape[0]):
+        for i in range(spans[s, 0], spans[s, 1]):
+            wx, wy, wz = world[i, 0], world[i, 1], world[i, 2]
+            x = T0_inv[0, 0] * wx + T0_inv[0, 1] * wy + T0_inv[0, 2] * wz + T0_inv[0, 3]
+            y = T0_inv[1, 0] * wx + T0_inv[1, 1] * wy + T0_inv[1, 2] * wz + T0_inv[1, 3]
+            if abs(x) > lim or abs(y) > lim:
+                continue
+            z = T0_inv[2, 0] * wx + T0_inv[2, 1] * wy + T0_inv[2, 2] * wz + T0_inv[2, 3]
+            if na > 0:
+                ang = np.arctan2(y, x)
+                if ang < 0.0:
+                    ang += two_pi
+                a = nearest_azimuth(az_sorted, ang)
+                R = T_inv[a]
+                x = R[0, 0] * wx + R[0, 1] * wy + R[0, 2] * wz + R[0, 3]
+                y = R[1, 0] * wx + R[1, 1] * wy + R[1, 2] * wz + R[1, 3]
+                z = R[2, 0] * wx + R[2, 1] * wy + R[2, 2] * wz + R[2, 3]
+            out[m, 0], out[m, 1], out[m, 2] = x, y, z
+            kept[m] = i
+            m += 1
     return out[:m], kept[:m]
 
 
@@ -300,8 +303,9 @@ def highest(columns: Columns) -> np.ndarray:
     return _column_highest(columns.start, columns.members, columns.label_idx, columns.z, columns.ground, NUM_LABELS)
 
 
-#: elevations (deg) farther than this from a beam edge are decided in float64 (a float32 elevation
-#: is within ~1e-5 deg of the exact one); nearer ones by numpy's own float32 expression
+#: voxels whose elevation is farther than this (deg) from a beam edge are decided in float64
+#: without an arctangent (a float32 elevation is within ~1e-5 deg of the exact one); the nearer
+#: ones by numpy's own float32 elevation
 _BEAM_MARGIN_DEG = 1e-3
 
 
@@ -318,13 +322,21 @@ def _voxel_pixels(points: np.ndarray, size_px: int, resolution_m: float, cfg: Pr
     c = _weak((size_px - 1) / 2.0, np.result_type(dt, res).type)
     half = np.result_type(dt, res, c).type(0.5)
     band = [_weak(v, dt) for v in cfg.height_band_m]
-    beam = [float(_weak(v, dt)) for v in cfg.beam_deg]
-    pix, undecided = _pixels_in_band(points, size_px, res, c, half, band[0], band[1], beam_only, beam[0], beam[1],
-                                     _BEAM_MARGIN_DEG)
+    lo, hi = (float(_weak(v, dt)) for v in cfg.beam_deg)
+    m = _BEAM_MARGIN_DEG
+    slopes = np.array([_slope(lo + m), _slope(hi - m), _slope(lo - m), _slope(hi + m)])
+    pix, undecided = _pixels_in_band(points, size_px, res, c, half, band[0], band[1], beam_only, slopes)
     if len(undecided):
         el = _elevation_deg(points[undecided])
         pix[undecided[~((el >= cfg.beam_deg[0]) & (el <= cfg.beam_deg[1]))]] = -1
     return pix
+
+
+def _slope(elevation_deg: float) -> float:
+    """``tan`` of an elevation, -inf / inf at or beyond -90 / 90 deg."""
+    if abs(elevation_deg) >= 90.0:
+        return float(np.copysign(np.inf, elevation_deg))
+    return float(np.tan(np.radians(elevation_deg)))
 
 
 def _weak(value: Any, dtype: type) -> Any:
@@ -340,9 +352,11 @@ def _elevation_deg(points: np.ndarray) -> np.ndarray:
 
 
 @nb.njit(cache=True, nogil=True)
-def _pixels_in_band(points, size_px, res, c, half, z_lo, z_hi, beam, el_lo, el_hi, margin):
-    """:func:`_voxel_pixels`' pass: ``(pix (K,), undecided (U,))``; with ``beam`` the voxels within
-    ``margin`` of an edge ``el_lo, el_hi`` (deg) keep their pixel and are listed in ``undecided``."""
+def _pixels_in_band(points, size_px, res, c, half, z_lo, z_hi, beam, slopes):
+    """:func:`_voxel_pixels`' pass: ``(pix (K,), undecided (U,))``. With ``beam``, a voxel at ground
+    range ``r`` is inside when ``z >= r * slopes[0]`` and ``z <= r * slopes[1]`` (the edges moved
+    in by the margin), outside when ``z < r * slopes[2]`` or ``z > r * slopes[3]`` (moved out), and
+    else (or at ``r = 0``, or NaN) keeps its pixel and is listed in ``undecided``."""
     n = points.shape[0]
     pix = np.full(n, -1, dtype=np.int64)
     undecided = np.empty(n if beam else 0, dtype=np.int64)
@@ -356,10 +370,11 @@ def _pixels_in_band(points, size_px, res, c, half, z_lo, z_hi, beam, el_lo, el_h
         if not (row >= 0 and row < size_px and col >= 0 and col < size_px):
             continue
         if beam:
-            el = np.degrees(np.arctan2(np.float64(z), np.hypot(np.float64(x), np.float64(y))))
-            if el < el_lo - margin or el > el_hi + margin:
+            zf, xf, yf = np.float64(z), np.float64(x), np.float64(y)
+            r = np.sqrt(xf * xf + yf * yf)
+            if r > 0.0 and (zf < r * slopes[2] or zf > r * slopes[3]):
                 continue
-            if not (el >= el_lo + margin and el <= el_hi - margin):  # near an edge (or NaN)
+            if not (r > 0.0 and zf >= r * slopes[0] and zf <= r * slopes[1]):
                 undecided[nu] = k
                 nu += 1
         pix[k] = np.int64(row) * size_px + np.int64(col)

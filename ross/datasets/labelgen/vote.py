@@ -76,19 +76,28 @@ class VoxelMap:
 
     def near(self, x_m: float, y_m: float, radius_m: float) -> np.ndarray:
         """Indices of voxels in the tiles that overlap the square ``|x - x_m|, |y - y_m| <= radius_m``."""
+        spans = self.near_spans(x_m, y_m, radius_m)
+        return np.concatenate([np.arange(a, b) for a, b in spans]) if len(spans) else np.zeros(0, dtype=np.int64)
+
+    def near_spans(self, x_m: float, y_m: float, radius_m: float) -> np.ndarray:
+        """:meth:`near` as ``(S, 2)`` int64 ``[start, end)`` runs of indices, in its order (adjacent tiles' runs merged)."""
         if self.tile_vox <= 0:
-            return np.arange(len(self.label))
+            return np.array([[0, len(self.label)]], dtype=np.int64)
         index = self._index()
         tile_m = self.tile_vox * self.voxel_m
         t0x, t1x = int(np.floor((x_m - radius_m) / tile_m)), int(np.floor((x_m + radius_m) / tile_m))
         t0y, t1y = int(np.floor((y_m - radius_m) / tile_m)), int(np.floor((y_m + radius_m) / tile_m))
-        parts = []
+        spans: list[list[int]] = []
         for tx in range(t0x, t1x + 1):
             for ty in range(t0y, t1y + 1):
                 span = index.get((tx << 32) + (ty & 0xFFFFFFFF))
-                if span is not None:
-                    parts.append(np.arange(span[0], span[1]))
-        return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+                if span is None:
+                    continue
+                if spans and spans[-1][1] == span[0]:
+                    spans[-1][1] = span[1]
+                else:
+                    spans.append([span[0], span[1]])
+        return np.array(spans, dtype=np.int64).reshape(-1, 2)
 
 
 class VoxelVote:
