@@ -322,6 +322,15 @@ def test_nearest_azimuth_wraps_and_breaks_ties_to_the_earlier_azimuth():
     tie = (6.0 + 0.1 + 2 * np.pi) / 2 - 2 * np.pi  # midway across the wrap, below 0.1
     assert nearest_azimuth(az, tie + 2 * np.pi) == 3  # the earlier one is the last azimuth
 
+    # the search walked from an even spread finds searchsorted's azimuth on uneven scans and exact hits
+    from ross.datasets.labelgen.azimuths import _insertion_point
+
+    rng = np.random.default_rng(0)
+    for az in (np.sort(rng.uniform(0, 2 * np.pi, 50)), np.linspace(0, 2 * np.pi, 400, endpoint=False),
+               np.sort(np.r_[rng.uniform(0, 0.5, 30), rng.uniform(5.5, 6.2, 3)])):
+        angles = np.r_[rng.uniform(0, 2 * np.pi, 2000), az, np.nextafter(az, 0), np.nan]
+        assert [_insertion_point(az, a) for a in angles] == list(np.searchsorted(az, angles))
+
 
 def test_label_report_scores_count_labels_outside_the_merge_as_misses():
     from ross.datasets.labelgen.fidelity import scores
