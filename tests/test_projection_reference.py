@@ -112,3 +112,16 @@ def test_edge_clouds_reach_every_edge_case():
     assert at_end.sum() > 50
     on_border = np.abs(pts[:, :2] / np.float32(RES) % 1 - 0.5) < 1e-5
     assert on_border.sum() > 1000
+
+
+def test_voxel_ages_of_an_index_are_numpys_float32_rounding_of_the_gap():
+    from ross.datasets.labelgen.voxel_times import voxel_age_s
+
+    rng = np.random.default_rng(0)
+    seen = np.sort(rng.integers(0, 10**12, (5000, 2)), axis=1)
+    index = rng.integers(0, len(seen), 8000)
+    for t in (0, 5 * 10**11, 10**12, 123_456_789_012):
+        gap = np.maximum(np.maximum(seen[:, 0] - t, t - seen[:, 1]), 0)
+        ref = (gap * 1e-6).astype(np.float32)
+        assert voxel_age_s(seen, t).tobytes() == ref.tobytes()
+        assert voxel_age_s(seen, t, index).tobytes() == ref[index].tobytes()

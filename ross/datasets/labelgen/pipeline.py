@@ -202,7 +202,7 @@ def _write_scan(writer: SequenceWriter, rec: Recording, scan: PolarScan, maps: "
     image = stages.imager(scan, radar_traj)
     pts, kept = voxel_indices_in_radar_frame(vm, scan, radar_traj, stages.size_px, stages.resolution_m,
                                              stages.per_azimuth_pose, stages.centroid)
-    ages = voxel_age_s(vm.seen_us[kept], scan.stamp_us) if vm.seen_us is not None else None
+    ages = voxel_age_s(vm.seen_us, scan.stamp_us, kept) if vm.seen_us is not None else None
     label, valid, age = project_labels(pts, vm.label[kept], stages.size_px, stages.resolution_m, stages.projection,
                                        max_range_m=scan.max_range_m, voxel_age_s=ages)
     pose = radar_traj.at(scan.stamp_us)[0]

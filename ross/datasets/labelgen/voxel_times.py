@@ -10,6 +10,7 @@ drive; a place passed twice (a loop) reads as seen in between too, so its age is
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 
 from ross.datasets.labelgen.voxel_keys import LABEL_BITS, XY_BITS, XY_OFF, Z_BITS, Z_OFF
@@ -65,8 +66,19 @@ class VoxelTimes:
         return np.column_stack([self._first[0][at], self._last[0][at]]) if len(want) else np.zeros((0, 2), np.int64)
 
 
-def voxel_age_s(seen_us: np.ndarray, t_us: int) -> np.ndarray:
-    """``(M,)`` float32 age (s) at ``t_us`` of voxels seen during ``seen_us (M, 2)``: 0 inside the span."""
+def voxel_age_s(seen_us: np.ndarray, t_us: int, index: np.ndarray | None = None) -> np.ndarray:
+    """``(M,)`` float32 age (s) at ``t_us`` of voxels seen during ``seen_us (M, 2)``: 0 inside the span
+    (with ``index (K,)``: of the voxels ``seen_us[index]`` only, ``(K,)``)."""
     seen = np.asarray(seen_us, dtype=np.int64)
-    gap = np.maximum(np.maximum(seen[:, 0] - t_us, t_us - seen[:, 1]), 0)
-    return (gap * 1e-6).astype(np.float32)
+    index = np.arange(len(seen)) if index is None else np.asarray(index, dtype=np.int64)
+    return _ages(seen, int(t_us), index)
+
+
+@nb.njit(cache=True, nogil=True)
+def _ages(seen, t_us, index):
+    out = np.empty(index.shape[0], dtype=np.float32)
+    for k in range(index.shape[0]):
+        i = index[k]
+        gap = max(max(seen[i, 0] - t_us, t_us - seen[i, 1]), 0)
+        out[k] = np.float32(gap * 1e-6)  # the float64 product, rounded once (numpy's astype)
+    return out
