@@ -43,7 +43,7 @@ from ross.datasets.labelgen.voxel_keys import ID_TO_INDEX, INDEX_TO_ID
 from ross.datasets.labelgen.vote import VoxelMap
 from ross.errors import RossConfigError
 from ross.geometry import invert
-from ross.sensors.navtech import PolarScan, grid_coordinates, xy_to_pixel
+from ross.sensors.navtech import PolarScan, grid_coordinates
 from ross.taxonomy import GROUND, rellis_id
 
 NUM_LABELS = len(INDEX_TO_ID)
@@ -109,8 +109,8 @@ def voxel_indices_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Tr
     """:func:`voxels_in_radar_frame` with the voxels' indices into ``vmap`` ``(K,)`` instead of their labels."""
     T0 = radar_traj.at(scan.stamp_us)[0]
     half = (size_px / 2.0) * resolution_m
-    idx = vmap.near(T0[0, 3], T0[1, 3], half * 1.05 + 1.0)
-    if len(idx) == 0:
+    spans = vmap.near_spans(T0[0, 3], T0[1, 3], half * 1.05 + 1.0)
+    if len(spans) == 0:
         return np.zeros((0, 3), np.float32), np.zeros(0, np.int64)
     if per_azimuth_pose:
         az = np.asarray(scan.azimuth_rad, dtype=np.float64)
@@ -119,41 +119,44 @@ def voxel_indices_in_radar_frame(vmap: VoxelMap, scan: PolarScan, radar_traj: Tr
         az_sorted = az[order]
     else:
         T_inv, az_sorted = np.zeros((0, 3, 4)), np.zeros(0)
-    return _to_radar_frame(vmap.centres(centroid=centroid), idx, invert(T0)[:3, :], half + resolution_m,
+    return _to_radar_frame(vmap.centres(centroid=centroid), spans, invert(T0)[:3, :], half + resolution_m,
                            az_sorted, np.ascontiguousarray(T_inv))
 
 
 @nb.njit(cache=True, nogil=True)
-def _to_radar_frame(world, idx, T0_inv, lim, az_sorted, T_inv):
-    """World positions ``world[idx]`` -> radar frame through ``T0_inv (3, 4)``, keeping those with
-    ``|x|, |y| <= lim``; with azimuths (sorted, ``T_inv (A, 3, 4)`` in the same order) each point
-    is then moved by the inverse pose of the azimuth nearest its bearing."""
-    n = len(idx)
+def _to_radar_frame(world, spans, T0_inv, lim, az_sorted, T_inv):
+    """World positions ``world[i]``, ``i`` in the runs ``spans (S, 2)`` ``[start, end)``, -> radar
+    frame through ``T0_inv (3, 4)``, keeping those with ``|x|, |y| <= lim``; with azimuths (sorted,
+    ``T_inv (A, 3, 4)`` in the same order) each point is then moved by the inverse pose of the
+    azimuth nearest its bearing."""
+    n = 0
+    for s in range(spans.shape[0]):
+        n += spans[s, 1] - spans[s, 0]
     out = np.empty((n, 3), dtype=np.float32)
     kept = np.empty(n, dtype=np.int64)
     na = len(az_sorted)
     two_pi = 2.0 * np.pi
     m = 0
-    for k in range(n):
-        i = idx[k]
-        wx, wy, wz = world[i, 0], world[i, 1], world[i, 2]
-        x = T0_inv[0, 0] * wx + T0_inv[0, 1] * wy + T0_inv[0, 2] * wz + T0_inv[0, 3]
-        y = T0_inv[1, 0] * wx + T0_inv[1, 1] * wy + T0_inv[1, 2] * wz + T0_inv[1, 3]
-        if abs(x) > lim or abs(y) > lim:
-            continue
-        z = T0_inv[2, 0] * wx + T0_inv[2, 1] * wy + T0_inv[2, 2] * wz + T0_inv[2, 3]
-        if na > 0:
-            ang = np.arctan2(y, x)
-            if ang < 0.0:
-                ang += two_pi
-            a = nearest_azimuth(az_sorted, ang)
-            R = T_inv[a]
-            x = R[0, 0] * wx + R[0, 1] * wy + R[0, 2] * wz + R[0, 3]
-            y = R[1, 0] * wx + R[1, 1] * wy + R[1, 2] * wz + R[1, 3]
-            z = R[2, 0] * wx + R[2, 1] * wy + R[2, 2] * wz + R[2, 3]
-        out[m, 0], out[m, 1], out[m, 2] = x, y, z
-        kept[m] = i
-        m += 1
+    for s in range(spans.shape[0]):
+        for i in range(spans[s, 0], spans[s, 1]):
+            wx, wy, wz = world[i, 0], world[i, 1], world[i, 2]
+            x = T0_inv[0, 0] * wx + T0_inv[0, 1] * wy + T0_inv[0, 2] * wz + T0_inv[0, 3]
+            y = T0_inv[1, 0] * wx + T0_inv[1, 1] * wy + T0_inv[1, 2] * wz + T0_inv[1, 3]
+            if abs(x) > lim or abs(y) > lim:
+                continue
+            z = T0_inv[2, 0] * wx + T0_inv[2, 1] * wy + T0_inv[2, 2] * wz + T0_inv[2, 3]
+            if na > 0:
+                ang = np.arctan2(y, x)
+                if ang < 0.0:
+                    ang += two_pi
+                a = nearest_azimuth(az_sorted, ang)
+                R = T_inv[a]
+                x = R[0, 0] * wx + R[0, 1] * wy + R[0, 2] * wz + R[0, 3]
+                y = R[1, 0] * wx + R[1, 1] * wy + R[1, 2] * wz + R[1, 3]
+                z = R[2, 0] * wx + R[2, 1] * wy + R[2, 2] * wz + R[2, 3]
+            out[m, 0], out[m, 1], out[m, 2] = x, y, z
+            kept[m] = i
+            m += 1
     return out[:m], kept[:m]
 
 
@@ -183,22 +186,20 @@ def project_labels(points_radar: np.ndarray, labels: np.ndarray, size_px: int, r
     of each valid pixel: the least age of the voxels its rule looked at (those within the height
     band, and the beam for beam rules); a pixel grown by ``valid_dilation_px`` takes the age of the
     pixel it took its label from."""
-    x, y, z = points_radar[:, 0], points_radar[:, 1], points_radar[:, 2]
-    row, col = xy_to_pixel(x, y, size_px, resolution_m)
-    keep = (row >= 0) & (row < size_px) & (col >= 0) & (col < size_px)
-    keep &= (z >= cfg.height_band_m[0]) & (z <= cfg.height_band_m[1])
     rule = RULES[cfg.rule]
-    if rule.beam_only:
-        el = np.degrees(np.arctan2(z, np.hypot(x, y)))
-        keep &= (el >= cfg.beam_deg[0]) & (el <= cfg.beam_deg[1])
-    start, members = _group_by_pixel((row * size_px + col)[keep], size_px * size_px)
-    columns = Columns(start, members, ID_TO_INDEX[labels[keep]].astype(np.int64), z[keep], cfg.ground_index_mask())
+    points = np.asarray(points_radar)
+    if points.dtype not in (np.float32, np.float64):  # numpy's arithmetic on them is float64's
+        points = points.astype(np.float64)
+    pix = _voxel_pixels(points, size_px, resolution_m, cfg, rule.beam_only)
+    start, members, kept = _group_by_pixel(pix, size_px * size_px)
+    label_idx, z = _kept_columns(kept, np.asarray(labels), points, ID_TO_INDEX)
+    columns = Columns(start, members, label_idx, z, cfg.ground_index_mask())
     support = start[1:] > start[:-1]
     label = np.where(support, INDEX_TO_ID[rule.choose(columns)], 0).reshape(size_px, size_px)
     valid = support.reshape(size_px, size_px)
     age = None
     if voxel_age_s is not None:
-        age = _least_per_pixel(np.asarray(voxel_age_s, np.float32)[keep], start, members).reshape(size_px, size_px)
+        age = _least_per_pixel(np.asarray(voxel_age_s, np.float32), start, members, kept).reshape(size_px, size_px)
     if cfg.valid_dilation_px > 0 and valid.any():
         dist, (ii, jj) = ndimage.distance_transform_edt(~valid, return_indices=True)
         grow = (dist <= cfg.valid_dilation_px) & ~valid
@@ -216,12 +217,23 @@ def project_labels(points_radar: np.ndarray, labels: np.ndarray, size_px: int, r
     return ProjectedLabels(label, valid, age)
 
 
-def _least_per_pixel(values: np.ndarray, start: np.ndarray, members: np.ndarray) -> np.ndarray:
-    """``(P,)`` float32 least of ``values[members[start[q]:start[q + 1]]]`` per pixel ``q`` (NaN if empty)."""
-    out = np.full(len(start) - 1, np.nan, dtype=np.float32)
-    filled = start[1:] > start[:-1]
-    if filled.any():
-        out[filled] = np.minimum.reduceat(values[members], start[:-1][filled])
+@nb.njit(cache=True, nogil=True)
+def _least_per_pixel(values, start, members, kept):
+    """``(P,)`` float32 least of ``values[kept[members[start[q]:start[q + 1]]]]`` per pixel ``q`` (NaN
+    if empty or if one of them is NaN, as ``np.minimum``)."""
+    out = np.full(start.shape[0] - 1, np.nan, dtype=np.float32)
+    for q in range(out.shape[0]):
+        lo, hi = start[q], start[q + 1]
+        if lo == hi:
+            continue
+        least = values[kept[members[lo]]]
+        for m in range(lo + 1, hi):
+            v = values[kept[members[m]]]
+            if v < least or np.isnan(v):
+                least = v
+            if np.isnan(least):
+                break
+        out[q] = least
     return out
 
 
@@ -291,21 +303,125 @@ def highest(columns: Columns) -> np.ndarray:
     return _column_highest(columns.start, columns.members, columns.label_idx, columns.z, columns.ground, NUM_LABELS)
 
 
+#: voxels whose elevation is farther than this (deg) from a beam edge are decided in float64
+#: without an arctangent (a float32 elevation is within ~1e-5 deg of the exact one); the nearer
+#: ones by numpy's own float32 elevation
+_BEAM_MARGIN_DEG = 1e-3
+
+
+def _voxel_pixels(points: np.ndarray, size_px: int, resolution_m: float, cfg: ProjectionConfig,
+                  beam_only: bool) -> np.ndarray:
+    """``(K,)`` int64 flat pixel (row-major) of each voxel, -1 where it is left out: outside the grid
+    (:func:`~ross.sensors.navtech.xy_to_pixel`), the height band or (``beam_only``) the beam.
+
+    Every comparison is made in the type numpy gives the same expressions on ``points`` (NEP 50: a
+    Python float takes the points' float type), so the pixels are numpy's bit for bit.
+    """
+    dt = points.dtype.type
+    res = _weak(resolution_m, dt)
+    c = _weak((size_px - 1) / 2.0, np.result_type(dt, res).type)
+    half = np.result_type(dt, res, c).type(0.5)
+    band = [_weak(v, dt) for v in cfg.height_band_m]
+    lo, hi = (float(_weak(v, dt)) for v in cfg.beam_deg)
+    m = _BEAM_MARGIN_DEG
+    slopes = np.array([_slope(lo + m), _slope(hi - m), _slope(lo - m), _slope(hi + m)])
+    pix, undecided = _pixels_in_band(points, size_px, res, c, half, band[0], band[1], beam_only, slopes)
+    if len(undecided):
+        el = _elevation_deg(points[undecided])
+        pix[undecided[~((el >= cfg.beam_deg[0]) & (el <= cfg.beam_deg[1]))]] = -1
+    return pix
+
+
+def _slope(elevation_deg: float) -> float:
+    """``tan`` of an elevation, -inf / inf at or beyond -90 / 90 deg."""
+    if abs(elevation_deg) >= 90.0:
+        return float(np.copysign(np.inf, elevation_deg))
+    return float(np.tan(np.radians(elevation_deg)))
+
+
+def _weak(value: Any, dtype: type) -> Any:
+    """``value`` as numpy combines it with an array of float type ``dtype``: a Python number takes
+    ``dtype``, a numpy scalar keeps its own type."""
+    return dtype(value) if isinstance(value, (int, float)) else value
+
+
+def _elevation_deg(points: np.ndarray) -> np.ndarray:
+    """Elevation (deg) of radar-frame points ``(K, 3)``, in their float type."""
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    return np.degrees(np.arctan2(z, np.hypot(x, y)))
+
+
+@nb.njit(cache=True, nogil=True)
+def _pixels_in_band(points, size_px, res, c, half, z_lo, z_hi, beam, slopes):
+    """:func:`_voxel_pixels`' pass: ``(pix (K,), undecided (U,))``. With ``beam``, a voxel at ground
+    range ``r`` is inside when ``z >= r * slopes[0]`` and ``z <= r * slopes[1]`` (the edges moved
+    in by the margin), outside when ``z < r * slopes[2]`` or ``z > r * slopes[3]`` (moved out), and
+    else (or at ``r = 0``, or NaN) keeps its pixel and is listed in ``undecided``."""
+    n = points.shape[0]
+    pix = np.full(n, -1, dtype=np.int64)
+    undecided = np.empty(n if beam else 0, dtype=np.int64)
+    nu = 0
+    for k in range(n):
+        x, y, z = points[k, 0], points[k, 1], points[k, 2]
+        if not (z >= z_lo and z <= z_hi):
+            continue
+        row = np.floor(c - x / res + half)
+        col = np.floor(c - y / res + half)
+        if not (row >= 0 and row < size_px and col >= 0 and col < size_px):
+            continue
+        if beam:
+            zf, xf, yf = np.float64(z), np.float64(x), np.float64(y)
+            r = np.sqrt(xf * xf + yf * yf)
+            if r > 0.0 and (zf < r * slopes[2] or zf > r * slopes[3]):
+                continue
+            if not (r > 0.0 and zf >= r * slopes[0] and zf <= r * slopes[1]):
+                undecided[nu] = k
+                nu += 1
+        pix[k] = np.int64(row) * size_px + np.int64(col)
+    return pix, undecided[:nu]
+
+
 @nb.njit(cache=True, nogil=True)
 def _group_by_pixel(pix, num_pixels):
-    """Counting sort of voxels by pixel (stable: input order kept): ``(start (P + 1,), members (K,))``."""
+    """Counting sort of the voxels with ``pix >= 0`` by pixel (stable: input order kept):
+    ``(start (P + 1,), members (K',), kept (K',))``, ``members`` indexing ``kept``, the voxels' indices."""
     n = pix.shape[0]
     start = np.zeros(num_pixels + 1, dtype=np.int64)
+    m = 0
     for k in range(n):
-        start[pix[k] + 1] += 1
+        if pix[k] >= 0:
+            start[pix[k] + 1] += 1
+            m += 1
     for q in range(num_pixels):
         start[q + 1] += start[q]
-    members = np.empty(n, dtype=np.int64)
+    members = np.empty(m, dtype=np.int64)
+    kept = np.empty(m, dtype=np.int64)
     fill = start[:-1].copy()
+    j = 0
     for k in range(n):
-        members[fill[pix[k]]] = k
-        fill[pix[k]] += 1
-    return start, members
+        p = pix[k]
+        if p >= 0:
+            kept[j] = k
+            members[fill[p]] = j
+            fill[p] += 1
+            j += 1
+    return start, members, kept
+
+
+@nb.njit(cache=True, nogil=True)
+def _kept_columns(kept, labels, points, id_to_index):
+    """Label index ``(K',)`` int64 and height ``(K',)`` of the voxels ``kept``."""
+    m = kept.shape[0]
+    label_idx = np.empty(m, dtype=np.int64)
+    z = np.empty(m, dtype=points.dtype)
+    for j in range(m):
+        k = kept[j]
+        lab = labels[k]
+        if lab < 0 or lab >= id_to_index.shape[0]:
+            raise IndexError("a voxel label is not a RELLIS-3D id")
+        label_idx[j] = id_to_index[lab]
+        z[j] = points[k, 2]
+    return label_idx, z
 
 
 @nb.njit(cache=True, nogil=True)
