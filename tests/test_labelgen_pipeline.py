@@ -18,7 +18,7 @@ from ross.datasets.labelgen import ensure_dataset
 from ross.datasets.labelgen import pipeline as P
 from ross.datasets.labelgen.config import compose_labels
 from ross.datasets.labelgen.runner import generate_labels
-from ross.datasets.labelgen.fidelity import gate_failures, write_report
+from ross.datasets.labelgen.fidelity import gate_failures, sequence_fidelity, write_report
 from ross.datasets.labelgen.write import config_hash
 from ross.datasets.labelgen.synthetic import write_synthetic_sequence
 from ross.datasets.sources.twin import TwinRecording
@@ -80,6 +80,9 @@ def test_end_to_end_files_follow_design_and_match_truth(raw, labelled):
     assert list(overall)[:3] == ["iou", "miou", "agreement"]  # the headline first, agreement beside
     assert gate_failures(overall, **GATES) == []
     assert (out / "labels_overlay.png").is_file()
+    for name in ("seq_a", "seq_b"):  # the workers' counts are the files' scores
+        assert summary["sequences"][name]["fidelity_cls3"] == sequence_fidelity(out / f"{name}.h5")
+        assert report["sequences"][name]["fidelity_cls3"] == sequence_fidelity(out / f"{name}.h5")
 
 
 def test_a_labeller_writing_ground_everywhere_fails_the_gates_that_agreement_passed(labelled, tmp_path):
@@ -396,7 +399,11 @@ def test_age_channel_and_refinement_stage(raw, labelled, tmp_path):
     assert h_age != h_plain
     assert config_hash(_cfg(raw, out, refine="none"), TwinRecording(raw / "seq_a")) == h_plain
     ref = tmp_path / "refined"
-    generate_labels(_cfg(raw, ref, refine={"kind": "consistency", "cell_m": None, "min_votes": 2, "min_share": 0.5}))
+    _, summary = generate_labels(_cfg(raw, ref, refine={"kind": "consistency", "cell_m": None, "min_votes": 2,
+                                                         "min_share": 0.5}))
+    assert sum(summary["sequences"][n]["refined_pixels"] for n in ("seq_a", "seq_b")) > 0
+    for name in ("seq_a", "seq_b"):  # the report scores the refined labels, not those before refinement
+        assert summary["sequences"][name]["fidelity_cls3"] == sequence_fidelity(ref / f"{name}.h5")
     with h5py.File(ref / "seq_a.h5") as f, h5py.File(plain_out / "seq_a.h5") as g:
         assert np.array_equal(f["valid"][:], g["valid"][:])
         assert np.all(f["label"][:][~g["valid"][:]] == 0)

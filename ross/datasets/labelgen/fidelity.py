@@ -100,40 +100,60 @@ def _f(v: float) -> float | None:
     return None if not np.isfinite(v) else float(v)
 
 
-def sequence_fidelity(path: Path, remap: np.ndarray, k: int) -> dict[str, Any] | None:
+class FidelityCounter:
+    """The scores of one sequence against its ``/truth``, counted scan by scan (cls3 merge)."""
+
+    def __init__(self) -> None:
+        self.remap = build_remap(CLS3_NAMES, CLS3_GROUPS)
+        k = len(CLS3_NAMES)
+        self.M = np.zeros((k, k + 1), dtype=np.int64)
+        self.covered = self.truth_pixels = self.exact = self.exact_n = 0
+
+    def add(self, label: np.ndarray, truth: np.ndarray, valid: np.ndarray) -> None:
+        """Count one scan's generated ``label``, ``truth`` (RELLIS ids) and ``valid`` mask."""
+        m, c, t = confusion(label, truth, valid, self.remap, len(CLS3_NAMES))
+        self.M += m
+        self.covered += c
+        self.truth_pixels += t
+        sel = valid & (truth != 0)
+        self.exact += int((label[sel] == truth[sel]).sum())
+        self.exact_n += int(sel.sum())
+
+    def result(self) -> dict[str, Any]:
+        """The sequence's scores block (:func:`scores`, with its pixel counts and RELLIS agreement)."""
+        out = scores(self.M, CLS3_NAMES, self.covered, self.truth_pixels)
+        out["covered"], out["truth_pixels"] = self.covered, self.truth_pixels
+        out["rellis_agreement"] = self.exact / self.exact_n if self.exact_n else None
+        return out
+
+
+def file_fidelity(f: h5py.File) -> dict[str, Any] | None:
+    """Scores of an open sequence file (None without ``/truth``)."""
+    if "truth" not in f:
+        return None
+    counter = FidelityCounter()
+    for i in range(f["label"].shape[0]):
+        counter.add(f["label"][i], f["truth"][i], f["valid"][i])
+    return counter.result()
+
+
+def sequence_fidelity(path: Path) -> dict[str, Any] | None:
     """Scores of one sequence file (None without ``/truth``)."""
     with h5py.File(path, "r") as f:
-        if "truth" not in f:
-            return None
-        M = np.zeros((k, k + 1), dtype=np.int64)
-        covered = truth_px = 0
-        exact = exact_n = 0
-        for i in range(f["label"].shape[0]):
-            label, truth, valid = f["label"][i], f["truth"][i], f["valid"][i]
-            m, c, t = confusion(label, truth, valid, remap, k)
-            M += m
-            covered += c
-            truth_px += t
-            sel = valid & (truth != 0)
-            exact += int((label[sel] == truth[sel]).sum())
-            exact_n += int(sel.sum())
-    out = scores(M, CLS3_NAMES, covered, truth_px)
-    out["covered"], out["truth_pixels"] = covered, truth_px
-    out["rellis_agreement"] = exact / exact_n if exact_n else None
-    return out
+        return file_fidelity(f)
 
 
 def write_report(out_dir: Path, names: Sequence[str], summary: Mapping[str, Any], cfg: Mapping[str, Any]) -> dict[str, Any]:
     """Write ``labels_report.json`` (and ``labels_overlay.png`` for the first sequence with truth)."""
-    remap = build_remap(CLS3_NAMES, CLS3_GROUPS)
     k = len(CLS3_NAMES)
     per_seq: dict[str, Any] = {}
     cov_num = cov_den = 0
     M = np.zeros((k, k + 1), dtype=np.int64)
     for name in names:
         path = out_dir / f"{name}.h5"
-        s = sequence_fidelity(path, remap, k) if path.is_file() else None
         run = (summary.get("sequences") or {}).get(name, {})
+        # counted by the worker that built the file in this run, else read from the file
+        s = run.get("fidelity_cls3") or (sequence_fidelity(path) if path.is_file() else None)
         entry: dict[str, Any] = {"file": path.name}
         if run:
             entry.update({key: run.get(key) for key in ("scans", "skipped_scans", "sweeps", "skipped_sweeps", "voxels",

@@ -26,6 +26,7 @@ import numpy as np
 from ross.datasets.h5format import SequenceWriter
 from ross.datasets.labelgen.accumulate import LabelledSweeps, WindowMaps, accumulate_sequence
 from ross.datasets.labelgen.extrinsics import radar_lidar_extrinsic
+from ross.datasets.labelgen.fidelity import FidelityCounter, file_fidelity
 from ross.datasets.labelgen.odometry import estimate_trajectory, trajectory_errors
 from ross.datasets.labelgen.projection import ProjectionConfig, project_labels, voxel_indices_in_radar_frame
 from ross.datasets.labelgen.refine import is_identity, make_refiner, refine_open_file
@@ -56,6 +57,7 @@ class SequenceStats:
     seconds: dict[str, float] = field(default_factory=dict)
     odometry: dict[str, float] | None = None
     notices: list[dict[str, Any]] = field(default_factory=list)  #: ross.notices.Notice.to_dict() of each
+    fidelity_cls3: dict[str, Any] | None = None  #: the file's scores against /truth (twin), for the report
 
     def notice(self, notice: Notice) -> None:
         self.notices.append(notice.to_dict())
@@ -119,13 +121,14 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
     with SequenceWriter(out_path, sequence=rec.name, size_px=stages.size_px, resolution_m=stages.resolution_m,
                         config=writer_cfg, with_truth=rec.has_truth, with_age=stages.age) as writer:
         maps = _voxel_maps(rec, stages, sweeps, traj, stats, report, t)
+        fidelity = FidelityCounter() if rec.has_truth else None
         skipped: list[int] = []
         for scan in checked_radar_scans(rec):
             t0_us, t1_us = int(scan.azimuth_time_us.min()), int(scan.azimuth_time_us.max())
             if not radar_traj.covers(t0_us, t1_us):
                 skipped.append(scan.stamp_us)
                 continue
-            _write_scan(writer, rec, scan, maps, stages, radar_traj, stats)
+            _write_scan(writer, rec, scan, maps, stages, radar_traj, stats, fidelity)
             report("scans", 1, rec.num_radar_scans())
         if isinstance(maps, WindowMaps):
             stats.sweeps = maps.count
@@ -140,6 +143,9 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
             t = time.perf_counter()
             stats.refined_pixels = refine_open_file(writer.file, make_refiner(stages.refine))
             stats.tick("refine", t)
+            stats.fidelity_cls3 = file_fidelity(writer.file)  # of the refined labels
+        elif fidelity is not None:
+            stats.fidelity_cls3 = fidelity.result()
     return stats
 
 
@@ -193,8 +199,10 @@ def _voxel_maps(rec: Recording, stages: _Stages, sweeps: LabelledSweeps, traj: T
 
 
 def _write_scan(writer: SequenceWriter, rec: Recording, scan: PolarScan, maps: "Callable[[PolarScan], VoxelMap]",
-                stages: _Stages, radar_traj: Trajectory, stats: SequenceStats) -> None:
-    """One radar scan: its image, its projected labels and (twin) its truth, appended to the file."""
+                stages: _Stages, radar_traj: Trajectory, stats: SequenceStats,
+                fidelity: FidelityCounter | None = None) -> None:
+    """One radar scan: its image, its projected labels and (twin) its truth, appended to the file
+    (and counted by ``fidelity`` against the truth)."""
     t = time.perf_counter()
     vm = maps(scan)
     if stages.window_s is not None:
@@ -212,5 +220,7 @@ def _write_scan(writer: SequenceWriter, rec: Recording, scan: PolarScan, maps: "
         truth_img = resample_truth(rec.truth_label(scan), rec.truth_grid, stages.size_px, stages.resolution_m)
     writer.append(radar=image, label=label, valid=valid, pose=pose, timestamp_us=scan.stamp_us, truth=truth_img,
                   age=None if age is None else age.astype(np.float16))
+    if fidelity is not None and truth_img is not None:
+        fidelity.add(label, truth_img, valid)
     stats.scans += 1
     stats.tick("write", t)
