@@ -9,7 +9,7 @@ the matched targets of the other seeds (with their true extrinsic), never on s i
 error of each estimate against ``truth/calib.yaml`` is printed per seed and as mean |error| /
 worst |error| per parameter (cm and degrees): nominal, closed form, planar solve, planar + MLP
 (``ross calib``'s default with the shipped model). ``--save-model FILE`` also fits the model on
-all the given seeds (the shipped ``navtech_cir_dev`` is seeds 1-11: seed 0, the rig of the
+all the given seeds (the shipped ``navtech_cir_dev`` is seeds 1-9: seed 0, the rig of the
 default recording, is held out).
 """
 

@@ -240,7 +240,7 @@ def test_energy_model_noise_is_cross_validated_and_models_load_by_name(tmp_path)
     m = fit_energy_model(x, y, hidden=(16, 16), steps=1000, weight_decay=0.0, folds=3)
     assert np.std(m(x) - y) < 2.5 and 2.0 < m.noise_db < 5.0
     shipped = load_energy_model("navtech_cir_dev")
-    assert isinstance(shipped, EnergyModel) and "seeds 1-11" in shipped.about and 0.3 <= shipped.noise_db < 3.0
+    assert isinstance(shipped, EnergyModel) and "seeds 1-9" in shipped.about and 0.3 <= shipped.noise_db < 3.0
     assert load_energy_model(None) is None and load_energy_model("null") is None
     with pytest.raises(RossDataError, match="no shipped energy model"):
         load_energy_model("nope")
@@ -413,13 +413,13 @@ def test_ross_calib_bad_raw_dir_is_one_line(tmp_path, capsys):
 # model) over seeds 0-11 of the calib preset (benchmarks/bench_calib.py, benchmarks/README.md):
 # x 2.27 cm, y 2.98 cm, z 4.56 cm, roll 1.03 deg, pitch 0.28 deg, yaw 0.10 deg. The issue's bounds
 # are x, y 3 cm, z 10 cm, roll, pitch 1 deg, yaw 0.3 deg: all met but roll (1.03 on one seed).
-BOUNDS = {"x": 0.03, "y": 0.03, "z": 0.05, "roll": 1.05, "pitch": 0.3, "yaw": 0.12}  # m, deg
+BOUNDS = {"x": 0.02, "y": 0.025, "z": 0.05, "roll": 0.25, "pitch": 0.55, "yaw": 0.1}  # m, deg
 
 
 @pytest.mark.slow
 def test_accuracy_on_the_calib_preset(tmp_path):
-    """`ross calib`'s defaults (shipped energy model, fitted on seeds 1-11) on seed 0 of the calib
-    preset, whose rig it has not seen, within the worst errors measured over twelve seeds; and
+    """`ross calib`'s defaults (shipped energy model, fitted on seeds 1-9) on seed 0 of the calib
+    preset, whose rig it has not seen, within the worst errors measured over ten seeds; and
     roll/pitch better than the nominal's (the refinement works, not just the prior)."""
     from ross.calib.pipeline import calibrate
     from ross.calib.refine import load_energy_model

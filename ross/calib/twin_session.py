@@ -2,7 +2,7 @@
 
 A twin recording of seed ``s`` is made by one rig whose radar mount is off its nominal by the
 seed's mounting error (:func:`ross.sim.sequence.mounting_error`). Its calibration session is
-the ``calib`` preset (three reflectors, seven stops) recorded by the same rig: same seed, same
+the ``calib`` preset (three reflectors, eleven stops) recorded by the same rig: same seed, same
 ``mounting.*`` overrides. :func:`twin_calibration` generates it beside the recording
 (``<raw_dir>/../calib_session``, resumable) and runs ``ross calib`` on it once, as a user of
 a real rig would before labelling: step 1 of the paper's flow.

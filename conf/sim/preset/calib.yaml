@@ -1,11 +1,13 @@
 # @package _global_
 # Calibration scene: three octahedral radar reflectors on stands on open grass, seen from
-# seven vehicle stops (for LIDAR-RADAR extrinsic calibration): five approaching them (targets
-# ahead: pitch, x and yaw observable) and two beside them (targets abeam, azimuth ~80-165 deg:
-# roll observable; a planar radar's energy sees roll only through targets off its x axis).
+# eleven vehicle stops (for LIDAR-RADAR extrinsic calibration): five approaching them (targets
+# ahead: pitch, x and yaw observable), three with them on the left (azimuth ~+85 to +160 deg) and,
+# after a clockwise loop round their west side, three with them on the right (~-50 to -130 deg).
+# A planar radar's energy sees roll only through targets off its x axis, and with opposite sign
+# on either side: targets on one side alone leave roll tied to the energy model's own bias.
 preset_name: calib
 sequences:
-  radar_scans: [200]
+  radar_scans: [378]   # 94.5 s at 4 Hz: the eleven stops, 3 s each, and the drives between
   train: 1
   scenes: [open]
 world:
@@ -18,7 +20,8 @@ world:
   raster_res_m: 0.05    # a 0.5 m reflector needs a fine object raster (0.2 m shifts its radar centre)
 trajectory:
   mode: stops
-  stops: [[0.0, 0.0], [4.0, 1.5], [8.0, -1.0], [11.0, 2.0], [14.0, 0.0], [14.0, -10.0], [22.0, -12.0]]
+  stops: [[0.0, 0.0], [4.0, 1.5], [8.0, -1.0], [11.0, 2.0], [14.0, 0.0], [14.0, -10.0], [22.0, -12.0], [26.0, -13.0],
+          [10.0, -16.0], [8.0, -4.0], [10.0, 10.0]]
   dwell_s: 3.0
   speed_min_mps: 2.0
 truth_grid:
