@@ -152,12 +152,24 @@ def load_energy_model(spec: Any) -> EnergyModel | None:
     return EnergyModel.load(spec)
 
 
+#: the energy residuals' soft-L1 scale (in units of the model's error): quadratic within it, linear beyond
+ENERGY_SCALE = 2.0
+
+
+def _soft_l1(r: np.ndarray, scale: float) -> np.ndarray:
+    """Residuals whose squares are the soft-L1 loss of ``r`` (``2 s² (sqrt(1 + (r/s)²) - 1)``), so that
+    a plain least-squares solve is robust in these terms while other terms (the priors) stay
+    quadratic; ~``r`` for ``|r| << scale``, ~``sqrt(2 s |r|)`` far beyond it."""
+    return np.sign(r) * scale * np.sqrt(2.0 * (np.sqrt(1.0 + (r / scale) ** 2) - 1.0))
+
+
 def refine_extrinsic(pairs: Pairs, T_start: np.ndarray, model: EnergyModel, cfg: Any,
                      T_prior: np.ndarray | None = None) -> np.ndarray:
     """``T_start`` with ``z, roll, pitch`` fitted to the measured energies (``x, y, yaw`` held).
 
     Minimises ``Σ ρ((E_i - f(e_i, r_i) - b) / σ) + prior`` over ``(z, roll, pitch, b)``: ``σ`` the
-    model's cross-validated error, ``ρ`` soft-L1, ``b`` the radar's gain offset against the
+    model's cross-validated error, ``ρ`` soft-L1 (the priors stay quadratic: Gaussian, so a few
+    targets whose energies the model misses cannot pull the mount many tolerances away), ``b`` the radar's gain offset against the
     training rigs (prior ``cfg.prior_gain_db``), and Gaussian priors around ``T_prior`` (default
     ``T_start``: the nominal mount) of the rig's mounting tolerance ``cfg.prior_z_m`` /
     ``cfg.prior_deg``. Several starts within the tolerance; the lowest cost wins."""
@@ -175,13 +187,13 @@ def refine_extrinsic(pairs: Pairs, T_start: np.ndarray, model: EnergyModel, cfg:
         v = full(q)
         pred = model(target_features(from_xyz_rpy(*v), pairs.lidar_xyz))
         prior = np.array([(v[2] - vp[2]) / pz, (v[3] - vp[3]) / pa, (v[4] - vp[4]) / pa, q[3] / pb])
-        return np.concatenate([(pairs.energy_db - pred - q[3]) / sig, prior])
+        return np.concatenate([_soft_l1((pairs.energy_db - pred - q[3]) / sig, ENERGY_SCALE), prior])
 
     q0 = np.r_[v0[[2, 3, 4]], 0.0]
     starts = [q0] + [q0 + np.r_[dz * pz, s * pa, t * pa, 0.0] for dz in (-1, 1) for s in (-1, 1) for t in (-1, 1)]
     best = None
     for start in starts:
-        r = least_squares(f, start, loss="soft_l1", f_scale=2.0, x_scale=[0.02, 0.005, 0.005, 1.0])
+        r = least_squares(f, start, x_scale=[0.02, 0.005, 0.005, 1.0])
         if best is None or r.cost < best.cost:
             best = r
     return from_xyz_rpy(*full(best.x))
