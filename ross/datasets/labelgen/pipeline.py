@@ -29,7 +29,7 @@ from ross.datasets.labelgen.extrinsics import radar_lidar_extrinsic
 from ross.datasets.labelgen.fidelity import FidelityCounter, file_fidelity
 from ross.datasets.labelgen.odometry import estimate_trajectory, trajectory_errors
 from ross.datasets.labelgen.projection import ProjectionConfig, project_labels, voxel_indices_in_radar_frame
-from ross.datasets.labelgen.refine import is_identity, make_refiner, refine_open_file
+from ross.datasets.labelgen.refine import Refiner, is_identity, make_refiner, refine_open_file
 from ross.datasets.labelgen.radar_image import RadarImager, checked_radar_scans
 from ross.datasets.labelgen.trajectory import Trajectory, radar_trajectory
 from ross.datasets.labelgen.vote import VoxelMap
@@ -82,7 +82,7 @@ class _Stages:
     window_s: float | None
     centroid: bool
     age: bool
-    refine: Mapping[str, Any] | None
+    refiner: Refiner | None  #: None: no refinement (built once: a learned one loads its model)
 
     @classmethod
     def from_config(cls, cfg: Mapping[str, Any], rec: Recording) -> "_Stages":
@@ -96,10 +96,10 @@ class _Stages:
             raise RossConfigError("age=true needs accumulate.window_s=null (the age of a label is measured "
                                   "against the map of the whole sequence)")
         refine = cfg.get("refine")
-        make_refiner(refine)  # a bad refine config fails here, before any work
+        refiner = make_refiner(refine)  # a bad refine config fails here, before any work
         return cls(size_px, res, proj, imager, proj.per_azimuth_pose and not imager.motion_compensation,
                    float(acc.get("voxel_m", 0.2)), int(acc.get("min_points", 1)), acc.get("window_s"),
-                   bool(acc.get("centroid", True)), age, None if is_identity(refine) else refine)
+                   bool(acc.get("centroid", True)), age, None if is_identity(refine) else refiner)
 
 
 def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
@@ -139,9 +139,9 @@ def process_sequence(rec: Recording, cfg: Mapping[str, Any], out_path: Path,
                 f"sequence {rec.name}: lidar and radar times do not overlap: no radar scan lies within the "
                 f"odometry/lidar time span [{traj.start_us}, {traj.end_us}] us ({stats.skipped_scans} scans skipped)"
             )
-        if stages.refine is not None:
+        if stages.refiner is not None:
             t = time.perf_counter()
-            stats.refined_pixels = refine_open_file(writer.file, make_refiner(stages.refine))
+            stats.refined_pixels = refine_open_file(writer.file, stages.refiner)
             stats.tick("refine", t)
             stats.fidelity_cls3 = file_fidelity(writer.file)  # of the refined labels
         elif fidelity is not None:
