@@ -10,7 +10,7 @@ import torch
 from omegaconf import OmegaConf
 from torch import nn
 
-from ross.analysis.model_zoo import measure_cost, model_node, run_quality, zoo_rows
+from ross.analysis.model_zoo import markdown_table, measure_cost, model_node, run_quality, zoo_rows
 from ross.config import compose
 
 
@@ -108,3 +108,54 @@ def test_runs_of_one_folder_group_across_checkouts_without_machine_paths(tmp_pat
     _results(tmp_path / "o", "deeplabv3_compact", 0.3, "/elsewhere/h5")
     groups = {q.data: q.summary()["n"] for q in run_quality(tmp_path, ["deeplabv3_compact"])}
     assert groups == {"data/study/h5": 2, "/elsewhere/h5": 1}
+
+
+def _seed_run(path, seed: int, ious: list[float], max_steps: int = 500) -> None:
+    cfg = _config(["model=deeplabv3_compact", "input=ch3", "classes=cls3", "data.root=/d/study/h5"])
+    cfg |= {"seed": seed, "trainer": {"max_steps": max_steps, "default_root_dir": str(path)}}
+    path.mkdir(parents=True)
+    doc = {"config": cfg, "miou": sum(ious) / 3, "iou": dict(zip(("ground", "bushes", "obstacles"), ious))}
+    (path / "results.json").write_text(json.dumps(doc))
+
+
+def test_seeds_of_one_recipe_are_averaged_and_other_recipes_kept_apart(tmp_path):
+    """Per-class IoU is mean ± std over the seeds of one recipe; a run trained for longer is its own
+    row, not a third seed; the run's own folder (trainer.default_root_dir) is not part of the recipe."""
+    _seed_run(tmp_path / "s0", 0, [0.70, 0.20, 0.60])
+    _seed_run(tmp_path / "s1", 1, [0.80, 0.30, 0.60])
+    _seed_run(tmp_path / "long", 0, [0.90, 0.50, 0.70], max_steps=5000)
+    groups = {q.recipe: q.summary() for q in run_quality(tmp_path, ["deeplabv3_compact"])}
+    assert sorted(g["n"] for g in groups.values()) == [1, 2]
+    two = next(g for g in groups.values() if g["n"] == 2)
+    assert two["seeds"] == [0, 1]
+    assert two["iou"]["bushes"] == pytest.approx((0.25, 0.0707), abs=1e-4)
+    assert two["iou"]["obstacles"] == pytest.approx((0.60, 0.0))
+    rows = zoo_rows([measure_cost(nn.Conv2d(3, 3, 1), "deeplabv3_compact", in_channels=3, size_px=4, repeats=1,
+                                  warmup=0)], run_quality(tmp_path), "ch3", "cls3")
+    table = markdown_table(rows).splitlines()
+    assert "| IoU ground (%) | IoU bushes (%) | IoU obstacles (%) | mIoU (%) |" in table[0]
+    row = next(line for line in table if "seeds 0, 1;" in line)
+    assert "| 75.00 ± 7.07 | 25.00 ± 7.07 | 60.00 ± 0.00 | 53.33 ± 4.71 |" in row
+    assert sum("| deeplabv3_compact |" in line for line in table) == 2
+
+
+def test_baselines_under_the_runs_folder_become_rows_without_cost(tmp_path):
+    """`ross baseline` results in the runs folder are rows of their class set's table, with no cost."""
+    import yaml
+    from h5_fixtures import write_sequence
+
+    from ross.cli import main
+
+    for k, name in enumerate(("a", "b", "c")):
+        write_sequence(tmp_path / "data", name, n=2, size_px=32, seed=k)
+    (tmp_path / "data" / "splits.yaml").write_text(yaml.safe_dump({"train": ["a", "b"], "val": ["c"], "test": []}))
+    for classes in ("cls3", "cls2_1"):
+        assert main(["baseline", "majority", "--data", str(tmp_path / "data"), "--classes", classes,
+                     "--out", str(tmp_path / "runs" / f"majority_{classes}")]) == 0
+    _seed_run(tmp_path / "runs" / "s0", 0, [0.70, 0.20, 0.60])
+    rows = zoo_rows([], run_quality(tmp_path / "runs", ["deeplabv3_compact"]), "ch3", "cls3")
+    assert [r["model"] for r in rows] == ["baseline: majority"]  # the cls2_1 one is not in a cls3 table
+    doc = json.loads((tmp_path / "runs" / "majority_cls3" / "results.json").read_text())
+    line = markdown_table(rows).splitlines()[2]
+    assert line.startswith("| baseline: majority | – | cls3 | – | – | – | – | – | 1 (`")
+    assert line.endswith(f"| {100 * doc['miou']:.2f} |") and ", label) |" in line

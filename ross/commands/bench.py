@@ -4,9 +4,11 @@
         [runs=outputs] [out=DIR]
 
 Prints one Markdown row per radar model config: parameters, GFLOPs, CPU (or GPU) latency at batch 1,
-throughput at batch 8, peak memory, and the mean ± std mIoU of the trained runs found under ``runs``
-with the same input and class set; ``out`` also gets ``zoo.md`` and ``zoo.csv``. Without ``models``,
-a config whose optional extra is not installed (smp_*: the ``smp`` extra) is skipped, and said so.
+throughput at batch 8, peak memory, and the mean ± std per-class IoU and mIoU of the trained runs found
+under ``runs`` with the same input and class set (one row per data folder and training recipe, the
+seeds named), then a row per ``ross baseline`` result of the class set found there; ``out`` also gets
+``zoo.md`` and ``zoo.csv``. Without ``models``, a config whose optional extra is not installed (smp_*:
+the ``smp`` extra) is skipped, and said so.
 """
 
 from __future__ import annotations
