@@ -15,16 +15,26 @@ Failures reach the caller:
   their class (RossError when the classes differ) whose message joins theirs (each once) with ``"; "``;
 * any other exception (a bug, or a worker that died) stops the run: no further job starts,
   and once the running ones end it is re-raised as it is, with the worker's traceback.
+
+Workers die with the parent: on Linux each worker, and the progress queue's manager, asks the
+kernel for SIGTERM when its parent ends (``PR_SET_PDEATHSIG``), so a killed ``ross labels`` or
+``ross sim`` leaves no process running on (what a worker had half-written is a temporary file,
+which the next run removes).
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing as mp
+import os
 import queue as queue_mod
+import signal
+import sys
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from functools import partial
+from multiprocessing.managers import SyncManager
 from typing import Any, Literal, TypeVar
 
 from ross.errors import RossError
@@ -109,10 +119,14 @@ def _run_pool(fn: Callable[..., R], jobs: list[tuple[Any, ...]], workers: int, s
               show: Report | None, poll_s: float) -> list[tuple[bool, Any]]:
     """Every job in a pool of ``workers`` processes; their progress to ``show`` (None: not sent)."""
     ctx = mp.get_context(start_method)
-    manager = ctx.Manager() if show is not None else None
+    manager = None
+    if show is not None:
+        manager = SyncManager(ctx=ctx)
+        manager.start(die_with_parent, (os.getpid(),))
     try:
         queue = manager.Queue() if manager is not None else None
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=die_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             futures = [pool.submit(_call, fn, args, queue) for args in jobs]
             pending = set(futures)
             while pending:
@@ -131,6 +145,22 @@ def _run_pool(fn: Callable[..., R], jobs: list[tuple[Any, ...]], workers: int, s
     finally:
         if manager is not None:
             manager.shutdown()
+
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """In a worker process: be sent SIGTERM when the parent ends (Linux; elsewhere nothing), and
+    end now if the parent already has (it died before this ran)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):  # no prctl in this libc: workers outlive a killed parent
+        return
+    if os.getppid() != parent_pid:
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _drain(queue: Any, show: Report, timeout: float) -> None:

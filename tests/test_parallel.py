@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
 import time
 from collections import Counter
 
@@ -75,3 +79,66 @@ def test_rich_bars_and_silence(workers: int, capsys: pytest.CaptureFixture) -> N
     assert run_jobs(_square, [(2, 0.0), (3, 0.0)], workers=workers, start_method="fork", progress=True) == [4, 9]
     assert run_jobs(_square, [(2, 0.0)], workers=workers, progress=False) == [4]
     assert run_jobs(_square, [], workers=workers) == []
+
+
+_ORPHAN_SCRIPT = """
+import os, sys, time
+from ross.parallel import run_jobs
+
+def job(folder, *, progress):
+    open(os.path.join(folder, str(os.getpid())), "w").close()
+    time.sleep(120)
+
+if __name__ == "__main__":
+    run_jobs(job, [(sys.argv[1],)] * 2, workers=2, start_method=sys.argv[2], progress=True)
+"""
+
+
+def _children(pid: int) -> set[int]:
+    """The live descendants of ``pid`` (from /proc; zombies are not alive)."""
+    parent: dict[int, int] = {}
+    for d in os.listdir("/proc"):
+        try:
+            fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if d.isdigit() and fields[0] != "Z":
+            parent[int(d)] = int(fields[1])
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        kids = {c for c, pp in parent.items() if pp == p}
+        out |= kids
+        todo += list(kids)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+@pytest.mark.parametrize("start_method", ["spawn", "fork"])
+def test_workers_end_when_the_parent_is_killed(tmp_path, start_method: str) -> None:
+    """SIGKILL of the parent (no clean-up can run in it) ends its workers and its queue's manager."""
+    script = tmp_path / "run.py"
+    script.write_text(_ORPHAN_SCRIPT)
+    (tmp_path / "pids").mkdir()
+    parent = subprocess.Popen([sys.executable, str(script), str(tmp_path / "pids"), start_method],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 90
+    while len(os.listdir(tmp_path / "pids")) < 2 and time.monotonic() < deadline and parent.poll() is None:
+        time.sleep(0.1)
+    workers = {int(p) for p in os.listdir(tmp_path / "pids")}
+    assert len(workers) == 2, "the jobs did not start"
+    helpers = _children(parent.pid)
+    assert workers <= helpers and len(helpers) > 2  # the two workers and the manager, at least
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 20
+    while any(_alive(p) for p in helpers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in helpers if _alive(p)], "processes of the killed run are still running"
