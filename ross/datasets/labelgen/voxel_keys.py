@@ -43,8 +43,13 @@ PAIR_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("sx", np.float32
 #: the key of an empty slot: no pair key is 0 (its low bits, the label index, are >= 1), so a table
 #: in freshly mapped (zeroed) memory is empty without being written
 EMPTY = 0
-#: points packed (and their table slots prefetched) before they are counted, in the direct pass
+#: points packed (and their table slots prefetched) a group before they are counted, in the direct pass
 GROUP = 64
+#: :func:`_pack_group`'s keys of a point that does not vote (void or not a RELLIS id) and of one
+#: out of the key's range or not finite
+SKIP, BAD = -1, -2
+#: the key's range of voxel coordinates (offset, voxel units)
+XY_RANGE, Z_RANGE = float(1 << XY_BITS), float(1 << Z_BITS)
 #: slots of the direct pass's first table (6 MB; fewer for fewer points); it grows 4-8x when half full
 #: (:func:`grown_size`)
 FIRST_TABLE = 1 << 18
@@ -110,7 +115,8 @@ def _slot(key: np.int64, mask: np.int64) -> np.int64:
 
 @intrinsic
 def _prefetch(typingctx, array, index):
-    """Hint the CPU to fetch ``array[index]`` into cache for writing (LLVM ``prefetch``); no effect
+    """Hint the CPU to fetch the record ``array[index]`` into cache for writing (LLVM ``prefetch``
+    of its first and last byte: a 24-byte slot spans two cache lines in 3 of 8 places); no effect
     on results. Lets the table misses of a group of points overlap instead of queueing."""
     def codegen(context, builder, signature, args):
         aryty = signature.args[0]
@@ -119,7 +125,10 @@ def _prefetch(typingctx, array, index):
         i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
         fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
                                             "llvm.prefetch.p0")
-        builder.call(fn, [builder.bitcast(ptr, i8p), i32(1), i32(3), i32(1)])  # write, keep in cache, data
+        first = builder.bitcast(ptr, i8p)
+        last = builder.gep(first, [ir.IntType(64)(context.get_abi_sizeof(context.get_data_type(aryty.dtype)) - 1)])
+        for byte in (first, last):
+            builder.call(fn, [byte, i32(1), i32(3), i32(1)])  # write, keep in cache, data
         return context.get_dummy_value()
     return nb.types.void(array, index), codegen
 
@@ -149,7 +158,12 @@ def _half_full(size):
 @nb.njit(cache=True, nogil=True, inline="always")
 def _find(pairs, key, mask):
     """Slot of ``key`` in ``pairs``, or the empty slot where it belongs (linear probing)."""
-    s = _slot(key, mask)
+    return _find_from(pairs, key, _slot(key, mask), mask)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _find_from(pairs, key, s, mask):
+    """:func:`_find` given the key's home slot ``s``."""
     while True:
         k = pairs[s].key
         if k == key or k == EMPTY:
@@ -308,6 +322,34 @@ def grown_size(size: int, nused: int, counted: int, n: int) -> int:
     return grown
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _pack_group(flat, labels, lut, inv_voxel, i, g, mask, keys, slots, fracs):
+    """:func:`pack_key` of points ``i .. i + g - 1`` (``flat``: the ``(N, 3)`` coordinates
+    raveled): ``keys[j]`` the pair key (:data:`SKIP`: does not vote, :data:`BAD`: out of range or
+    not finite), ``slots[j]`` its home slot (:func:`_slot`), ``fracs[:, j]`` its in-voxel position.
+    Branch-free with unit-stride outputs, so that LLVM vectorises the loop over the coordinates
+    (the label lookup has a loop of its own); same values as :func:`pack_key`."""
+    for j in range(g):
+        keys[j] = vote_index(labels[i + j], lut)
+    pts = flat[3 * i:3 * (i + g)]
+    for j in range(g):
+        li = keys[j]
+        gx = pts[3 * j] * inv_voxel + XY_OFF
+        gy = pts[3 * j + 1] * inv_voxel + XY_OFF
+        gz = pts[3 * j + 2] * inv_voxel + Z_OFF
+        inside = (gx >= 0.0) & (gx < XY_RANGE) & (gy >= 0.0) & (gy < XY_RANGE) & (gz >= 0.0) & (gz < Z_RANGE)
+        gx = gx if inside else 0.0
+        gy = gy if inside else 0.0
+        gz = gz if inside else 0.0
+        ix, iy, iz = np.int64(gx), np.int64(gy), np.int64(gz)  # truncation == floor: all >= 0
+        key = (((ix << XY_BITS) | iy) << (Z_BITS + LABEL_BITS)) | (iz << LABEL_BITS) | li
+        slots[j] = _slot(key, mask)
+        keys[j] = SKIP if li < 0 else (key if inside else BAD)
+        fracs[0, j] = gx - ix
+        fracs[1, j] = gy - iy
+        fracs[2, j] = gz - iz
+
+
 @nb.njit(cache=True, nogil=True)
 def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, start, stop):
     """Count points ``start .. stop - 1`` in point order into one table ``pairs`` (``used`` lists
@@ -315,42 +357,43 @@ def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, start, 
     half full (:func:`_half_full`).
 
     Returns ``(next point, nused, bad)``, ``bad`` = index of a non-finite or out-of-range point,
-    else -1. In groups of :data:`GROUP` points: pack the keys and prefetch their slots, then count
-    them. Each pair's sums are added point by point in point order, as the bucketed path does.
+    else -1. In groups of :data:`GROUP` points, pipelined: while a group is counted, the next one
+    is already packed (:func:`_pack_group`) and its slots are prefetched, one per point counted
+    (a group ahead, spread out). Each pair's sums are added point by point in point order, as the
+    bucketed path does.
     """
     mask = np.int64(pairs.shape[0] - 1)
     limit = _half_full(pairs.shape[0])
-    keys = np.empty(GROUP, dtype=np.int64)
-    fracs = np.empty((GROUP, 3), dtype=np.float32)
-    i = start
+    flat = xyz.reshape(-1)
+    keys = np.empty((2, GROUP), dtype=np.int64)
+    slots = np.empty((2, GROUP), dtype=np.int64)
+    fracs = np.empty((2, 3, GROUP), dtype=np.float32)
+    i, g, b = start, min(GROUP, stop - start), 0
+    _pack_group(flat, labels, lut, inv_voxel, i, g, mask, keys[0], slots[0], fracs[0])
+    for j in range(g):
+        _prefetch(pairs, slots[0, j])
     while i < stop and nused <= limit:
-        g = min(GROUP, stop - i)
+        nxt = i + g
+        gn = min(GROUP, stop - nxt)
+        if gn > 0:
+            _pack_group(flat, labels, lut, inv_voxel, nxt, gn, mask, keys[1 - b], slots[1 - b], fracs[1 - b])
+        group_keys, group_slots, group_fracs, ahead = keys[b], slots[b], fracs[b], slots[1 - b]
         for j in range(g):
-            keys[j] = -1
-            li = vote_index(labels[i + j], lut)
-            if li < 0:
+            if j < gn:
+                _prefetch(pairs, ahead[j])
+            key = group_keys[j]
+            if key < 0:
+                if key == BAD:
+                    return i + j, nused, i + j
                 continue
-            p = xyz[i + j]
-            key, fx, fy, fz = pack_key(p[0] * inv_voxel, p[1] * inv_voxel, p[2] * inv_voxel, li)
-            if key == -1:
-                return i + j, nused, i + j
-            _prefetch(pairs, _slot(key, mask))
-            keys[j] = key
-            fracs[j, 0] = fx
-            fracs[j, 1] = fy
-            fracs[j, 2] = fz
-        for j in range(g):
-            key = keys[j]
-            if key == -1:
-                continue
-            s = _find(pairs, key, mask)
+            s = _find_from(pairs, key, group_slots[j], mask)
             if pairs[s].key == EMPTY:
                 _claim(pairs, s, key)
                 used[nused] = s
                 seen[nused] = key
                 nused += 1
-            _accumulate(pairs[s], np.uint32(1), fracs[j, 0], fracs[j, 1], fracs[j, 2])
-        i += g
+            _accumulate(pairs[s], np.uint32(1), group_fracs[0, j], group_fracs[1, j], group_fracs[2, j])
+        i, g, b = nxt, gn, 1 - b
     return i, nused, -1
 
 
