@@ -162,7 +162,7 @@ def _numpy_vote(xyz: np.ndarray, lab: np.ndarray, voxel_m: float, nbuckets: int)
 def test_dense_vote_matches_a_numpy_reference_rows_and_order(monkeypatch, first_table, tables):
     # against np.unique, row for row: same voxels, labels and counts, centroids to float32
     # rounding; the one pass into a table that grows 8x (from 4096 slots) or never grows, with the
-    # bucket order of its slots and the in-place vote, and the bucketed passes (a first table of
+    # bucket order of its slots and the vote by voxel run, and the bucketed passes (a first table of
     # 2048 slots fills with < 2 points per pair). Label ties (exact 2:2 voxels) go to the smallest id
     rng = np.random.default_rng(7)
     base = rng.uniform(-10, 10, size=(1500, 3)) * [1, 1, 0.05]
@@ -191,17 +191,17 @@ def test_table_growth_aims_at_a_quarter_of_the_extrapolated_pairs():
     assert voxel_keys.grown_size(1 << 18, 131_000, 262_000, 10_000_000) == 1 << 21  # 8x at most
 
 
-def test_in_place_vote_follows_a_probing_run_across_the_table_end():
-    # a voxel whose pairs sit at the last slot and (wrapped) at slots 0, 1; another voxel between
-    # them: each winner lands in its voxel's first slot, the other pairs keep no points
+def test_voxel_vote_follows_a_probing_run_across_the_table_end():
+    # a voxel whose pairs sit at the last slot and (wrapped) at slots 1, 2; another voxel at slots
+    # 0 and 3: each voxel's scan from its first slot finds its winner and zeroes its other pairs
     table = voxel_keys.new_table(16)
     voxel, other = 5 << voxel_keys.LABEL_BITS, 9 << voxel_keys.LABEL_BITS
     for slot, key, count in ((15, voxel | 1, 2), (0, other | 3, 1), (1, voxel | 2, 5), (2, voxel | 4, 5), (3, other | 1, 1)):
         table[slot] = (key, count, float(slot), 0.0, 0.0)
-    voxel_keys._vote_in_place(table)
-    assert table[15]["key"] == voxel | 2 and table[15]["count"] == 5 and table[15]["sx"] == 1.0
-    assert table[0]["key"] == other | 1 and table[0]["count"] == 1 and table[0]["sx"] == 3.0  # tie: smaller label
-    assert table["count"][[1, 2, 3]].tolist() == [0, 0, 0]
+    assert voxel_keys._best_of_voxel(table, 15, 15) == (1, 5)  # tie 5:5 -> the smaller label
+    assert table["count"].tolist()[:4] == [1, 0, 0, 1] and table[15]["count"] == 2
+    assert voxel_keys._best_of_voxel(table, 0, 15) == (3, 1)  # tie 1:1 -> the smaller label
+    assert table["count"].tolist()[:4] == [1, 0, 0, 0]
 
 
 def test_one_voxel_lands_on_the_design_pixel_through_the_extrinsics():

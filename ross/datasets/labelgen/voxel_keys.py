@@ -191,24 +191,22 @@ def _accumulate(slot, weight, fx, fy, fz):
 
 
 @nb.njit(cache=True, nogil=True)
-def _emit(pairs, used, nused, mask, vote, scan, out_keys, out_counts, out_sums, m):
+def _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m):
     """Write the listed pairs at output rows ``m, m + 1, ...`` in the order they were listed (first
     seen first); returns the next free row. ``vote``: one row per voxel instead, at its first
-    listed pair: the pair with most points, ties -> smallest label index (the key's low bits);
-    listed pairs with no points are skipped (their voxel was written at an earlier pair).
-
-    ``scan``: find each voxel's winner here (:func:`_best_of_voxel`, from its first listed pair);
-    else the winners are already in place (:func:`_vote_in_place`), and only the listed slots are
-    read (those :data:`GROUP` ahead prefetched).
+    listed pair: the pair with most points, ties -> smallest label index (the key's low bits),
+    found by scanning the voxel's run (:func:`_best_of_voxel`); listed pairs with no points are
+    skipped (their voxel was written at an earlier pair). The slots :data:`GROUP` ahead are
+    prefetched.
     """
     for u in range(nused):
         if u + GROUP < nused:
             _prefetch(pairs, used[u + GROUP])
         best = used[u]
         bc = pairs[best].count
-        if vote and bc == 0:
-            continue
-        if vote and scan:
+        if vote:
+            if bc == 0:
+                continue
             best, bc = _best_of_voxel(pairs, best, mask)
         m = _write(pairs[best], bc, out_keys, out_counts, out_sums, m)
     return m
@@ -236,26 +234,6 @@ def _best_of_voxel(pairs, first, mask):
             pairs[s].count = 0
         s = (s + 1) & mask
     return best, bc
-
-
-@nb.njit(cache=True, nogil=True)
-def _vote_in_place(pairs):
-    """The vote of every voxel of a table (at most half full), in one sequential pass over its
-    slots: each voxel's winning pair (:func:`_best_of_voxel`) is copied into the voxel's first
-    slot, its other pairs keep no points. Scanning from an empty slot, a probing run is entered
-    at its start, so the first pair met of each voxel is its first one."""
-    mask = np.int64(pairs.shape[0] - 1)
-    start = 0
-    while pairs[start].key != EMPTY:
-        start += 1
-    for t in range(1, pairs.shape[0] + 1):
-        s = (start + t) & mask
-        if pairs[s].key == EMPTY or pairs[s].count == 0:
-            continue
-        best, bc = _best_of_voxel(pairs, s, mask)
-        if best != s:
-            pairs[s] = pairs[best]
-        pairs[s].count = bc
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -417,8 +395,8 @@ def _rehash(old, used, seen, nused, new):
 def _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets):
     """The direct path's pairs (or votes) in the bucketed path's order: by bucket, then first seen.
     The listed slots are put in that order first (a stable counting sort of ``used`` by the bucket
-    of its key in ``seen``: 8 bytes moved per pair), the votes are found in one sequential pass over
-    the table (:func:`_vote_in_place`), then :func:`_emit` writes the rows in that order."""
+    of its key in ``seen``: 8 bytes moved per pair), then :func:`_emit` writes the rows (finding
+    each voxel's vote) in that order."""
     mask = np.int64(pairs.shape[0] - 1)
     hist = _bucket_starts(seen[:nused], tile_shift, nbuckets)
     bmask = np.int64(nbuckets - 1)
@@ -430,9 +408,7 @@ def _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets):
     keys = np.empty(nused, dtype=np.int64)
     counts = np.empty(nused, dtype=np.uint32)
     sums = np.empty((nused, 3), dtype=np.float32)
-    if vote:
-        _vote_in_place(pairs)
-    m = _emit(pairs, order, nused, mask, vote, False, keys, counts, sums, 0)
+    m = _emit(pairs, order, nused, mask, vote, keys, counts, sums, 0)
     if m < nused // 2:
         return keys[:m].copy(), counts[:m].copy(), sums[:m].copy()
     return keys[:m], counts[:m], sums[:m]
@@ -565,7 +541,7 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
                 nused += 1
             _accumulate(pairs[s], np.uint32(1) if unit else sorted_w[j], sorted_sums[j, 0], sorted_sums[j, 1],
                         sorted_sums[j, 2])
-        m = _emit(pairs, used, nused, mask, vote, True, out_keys, out_counts, out_sums, m)
+        m = _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m)
         _clear(pairs, used, nused)
     if m < total // 2:
         return out_keys[:m].copy(), out_counts[:m].copy(), out_sums[:m].copy()
