@@ -197,7 +197,8 @@ def _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m):
     listed pair: the pair with most points, ties -> smallest label index (the key's low bits),
     found by scanning the voxel's run (:func:`_best_of_voxel`); listed pairs with no points are
     skipped (their voxel was written at an earlier pair). The slots :data:`GROUP` ahead are
-    prefetched.
+    prefetched. ``out_keys`` may be ``used`` itself: row ``m`` is written after entry ``u >= m``
+    was read.
     """
     for u in range(nused):
         if u + GROUP < nused:
@@ -280,12 +281,19 @@ def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel
         if 2 * nused > i:  # half full, and fewer than 2 points per pair so far
             return _count_bucketed(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote)
         grown = new_table(grown_size(len(pairs), nused, i, n))
-        used = np.concatenate([used, np.empty(len(grown) // 2 - len(used), dtype=np.int64)])
-        seen = np.concatenate([seen, np.empty(len(grown) // 2 - len(seen), dtype=np.int64)])
+        used, seen = _extended(used, len(grown) // 2), _extended(seen, len(grown) // 2)
         _rehash(pairs, used, seen, nused, grown)
         pairs = grown
     keys, counts, sums = _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets)
     return keys, counts, sums, -1
+
+
+def _extended(a: np.ndarray, size: int) -> np.ndarray:
+    """``a`` at the front of a new array of ``size`` entries whose rest is left unwritten (its pages
+    are mapped only when the pairs reach them)."""
+    out = np.empty(size, dtype=a.dtype)
+    out[:len(a)] = a
+    return out
 
 
 def grown_size(size: int, nused: int, counted: int, n: int) -> int:
@@ -405,7 +413,7 @@ def _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets):
         b = _key_bucket(seen[u], tile_shift, bmask)
         order[hist[b]] = used[u]
         hist[b] += 1
-    keys = np.empty(nused, dtype=np.int64)
+    keys = order  # a row is written after its listed slot was read (row <= index): in place
     counts = np.empty(nused, dtype=np.uint32)
     sums = np.empty((nused, 3), dtype=np.float32)
     m = _emit(pairs, order, nused, mask, vote, keys, counts, sums, 0)
