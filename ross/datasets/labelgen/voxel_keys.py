@@ -163,22 +163,23 @@ def _find(pairs, key, mask):
 
 @nb.njit(cache=True, nogil=True, inline="always")
 def _find_from(pairs, key, s, mask):
-    """:func:`_find` given the key's home slot ``s``."""
+    """:func:`_find` given the key's home slot ``s``. (Slots index as unsigned: numba then emits no
+    negative-index wrap-around in the hot loops.)"""
     while True:
-        k = pairs[s].key
+        k = pairs[np.uint64(s)].key
         if k == key or k == EMPTY:
             return s
         s = (s + 1) & mask
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _claim(pairs, s, key):
-    """Start an empty slot ``s`` for ``key``: no points yet."""
-    pairs[s].key = key
-    pairs[s].count = 0
-    pairs[s].sx = 0.0
-    pairs[s].sy = 0.0
-    pairs[s].sz = 0.0
+def _claim(slot, key):
+    """Start an empty slot for ``key``: no points yet."""
+    slot.key = key
+    slot.count = 0
+    slot.sx = 0.0
+    slot.sy = 0.0
+    slot.sz = 0.0
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -364,21 +365,23 @@ def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, start, 
         if gn > 0:
             _pack_group(flat, labels, lut, inv_voxel, nxt, gn, mask, keys[1 - b], slots[1 - b], fracs[1 - b])
         group_keys, group_slots, group_fracs, ahead = keys[b], slots[b], fracs[b], slots[1 - b]
-        for j in range(g):
-            if j < gn:
+        for t in range(g):
+            j = np.uint64(t)  # unsigned, as in _find_from
+            if t < gn:
                 _prefetch(pairs, ahead[j])
             key = group_keys[j]
             if key < 0:
                 if key == BAD:
-                    return i + j, nused, i + j
+                    return i + t, nused, i + t
                 continue
             s = _find_from(pairs, key, group_slots[j], mask)
-            if pairs[s].key == EMPTY:
-                _claim(pairs, s, key)
+            slot = pairs[np.uint64(s)]
+            if slot.key == EMPTY:
+                _claim(slot, key)
                 used[nused] = s
                 seen[nused] = key
                 nused += 1
-            _accumulate(pairs[s], np.uint32(1), group_fracs[0, j], group_fracs[1, j], group_fracs[2, j])
+            _accumulate(slot, np.uint32(1), group_fracs[0, j], group_fracs[1, j], group_fracs[2, j])
         i, g, b = nxt, gn, 1 - b
     return i, nused, -1
 
@@ -544,7 +547,7 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
             key = sorted_keys[j]
             s = _find(pairs, key, mask)
             if pairs[s].key == EMPTY:
-                _claim(pairs, s, key)
+                _claim(pairs[s], key)
                 used[nused] = s
                 nused += 1
             _accumulate(pairs[s], np.uint32(1) if unit else sorted_w[j], sorted_sums[j, 0], sorted_sums[j, 1],
