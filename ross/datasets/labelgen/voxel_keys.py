@@ -5,7 +5,9 @@ points: points become packed ``(ix, iy, iz, label)`` keys, counted in open-addre
 :data:`PAIR_SLOT` records (a voxel's labels share one probing run, so the vote scans that run).
 Two ways to fill them, same output: a *dense* cloud (accumulated sweeps, many points per pair,
 each pair met again sweep after sweep) is counted in one pass, in point order, into one growing
-table whose recent pairs stay in cache (:func:`count_points`); a cloud without that reuse (about
+table whose recent pairs stay in cache (:func:`count_points`: keys packed a group of points at a
+time in a vectorised loop, the next group's slots prefetched while a group is counted, each
+voxel's vote found by scanning its run as the rows are written); a cloud without that reuse (about
 one point per pair) and already reduced pairs go through two bucketed passes: a counting sort by
 square tile, then a cache-resident table per bucket (:func:`reduce_pairs`). Both add a pair's
 in-voxel positions point by point in point order (float32), and both return the rows by bucket,
@@ -268,6 +270,7 @@ def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel
     up with fewer than 2 points per pair has no such reuse: it is counted by bucket
     (:func:`_count_bucketed`) from the start. Both give the same output.
     """
+    xyz = np.ascontiguousarray(xyz, dtype=np.float64)  # the kernels read it raveled
     n = len(xyz)
     pairs = new_table(min(FIRST_TABLE, 1 << int(2 * (n + GROUP) - 1).bit_length()))  # fewer points: never grows
     used = np.empty(len(pairs) // 2, dtype=np.int64)
