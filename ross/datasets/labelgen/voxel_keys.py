@@ -118,7 +118,7 @@ def _slot(key: np.int64, mask: np.int64) -> np.int64:
 @intrinsic
 def _prefetch(typingctx, array, index):
     """Hint the CPU to fetch the record ``array[index]`` into cache for writing (LLVM ``prefetch``
-    of its first and last byte: a 24-byte slot spans two cache lines in 3 of 8 places); no effect
+    of its first and last byte: a 24-byte slot spans two cache lines in 2 of 8 places); no effect
     on results. Lets the table misses of a group of points overlap instead of queueing."""
     def codegen(context, builder, signature, args):
         aryty = signature.args[0]
