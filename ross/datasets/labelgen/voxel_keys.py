@@ -5,7 +5,9 @@ points: points become packed ``(ix, iy, iz, label)`` keys, counted in open-addre
 :data:`PAIR_SLOT` records (a voxel's labels share one probing run, so the vote scans that run).
 Two ways to fill them, same output: a *dense* cloud (accumulated sweeps, many points per pair,
 each pair met again sweep after sweep) is counted in one pass, in point order, into one growing
-table whose recent pairs stay in cache (:func:`count_points`); a cloud without that reuse (about
+table whose recent pairs stay in cache (:func:`count_points`: keys packed a group of points at a
+time in a vectorised loop, the next group's slots prefetched while a group is counted, each
+voxel's vote found by scanning its run as the rows are written); a cloud without that reuse (about
 one point per pair) and already reduced pairs go through two bucketed passes: a counting sort by
 square tile, then a cache-resident table per bucket (:func:`reduce_pairs`). Both add a pair's
 in-voxel positions point by point in point order (float32), and both return the rows by bucket,
@@ -43,8 +45,13 @@ PAIR_SLOT = np.dtype([("key", np.int64), ("count", np.uint32), ("sx", np.float32
 #: the key of an empty slot: no pair key is 0 (its low bits, the label index, are >= 1), so a table
 #: in freshly mapped (zeroed) memory is empty without being written
 EMPTY = 0
-#: points packed (and their table slots prefetched) before they are counted, in the direct pass
+#: points packed (and their table slots prefetched) a group before they are counted, in the direct pass
 GROUP = 64
+#: :func:`_pack_group`'s keys of a point that does not vote (void or not a RELLIS id) and of one
+#: out of the key's range or not finite
+SKIP, BAD = -1, -2
+#: the key's range of voxel coordinates (offset, voxel units)
+XY_RANGE, Z_RANGE = float(1 << XY_BITS), float(1 << Z_BITS)
 #: slots of the direct pass's first table (6 MB; fewer for fewer points); it grows 4-8x when half full
 #: (:func:`grown_size`)
 FIRST_TABLE = 1 << 18
@@ -110,7 +117,8 @@ def _slot(key: np.int64, mask: np.int64) -> np.int64:
 
 @intrinsic
 def _prefetch(typingctx, array, index):
-    """Hint the CPU to fetch ``array[index]`` into cache for writing (LLVM ``prefetch``); no effect
+    """Hint the CPU to fetch the record ``array[index]`` into cache for writing (LLVM ``prefetch``
+    of its first and last byte: a 24-byte slot spans two cache lines in 2 of 8 places); no effect
     on results. Lets the table misses of a group of points overlap instead of queueing."""
     def codegen(context, builder, signature, args):
         aryty = signature.args[0]
@@ -119,7 +127,10 @@ def _prefetch(typingctx, array, index):
         i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
         fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32]),
                                             "llvm.prefetch.p0")
-        builder.call(fn, [builder.bitcast(ptr, i8p), i32(1), i32(3), i32(1)])  # write, keep in cache, data
+        first = builder.bitcast(ptr, i8p)
+        last = builder.gep(first, [ir.IntType(64)(context.get_abi_sizeof(context.get_data_type(aryty.dtype)) - 1)])
+        for byte in (first, last):
+            builder.call(fn, [byte, i32(1), i32(3), i32(1)])  # write, keep in cache, data
         return context.get_dummy_value()
     return nb.types.void(array, index), codegen
 
@@ -149,22 +160,28 @@ def _half_full(size):
 @nb.njit(cache=True, nogil=True, inline="always")
 def _find(pairs, key, mask):
     """Slot of ``key`` in ``pairs``, or the empty slot where it belongs (linear probing)."""
-    s = _slot(key, mask)
+    return _find_from(pairs, key, _slot(key, mask), mask)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _find_from(pairs, key, s, mask):
+    """:func:`_find` given the key's home slot ``s``. (Slots index as unsigned: numba then emits no
+    negative-index wrap-around in the hot loops.)"""
     while True:
-        k = pairs[s].key
+        k = pairs[np.uint64(s)].key
         if k == key or k == EMPTY:
             return s
         s = (s + 1) & mask
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _claim(pairs, s, key):
-    """Start an empty slot ``s`` for ``key``: no points yet."""
-    pairs[s].key = key
-    pairs[s].count = 0
-    pairs[s].sx = 0.0
-    pairs[s].sy = 0.0
-    pairs[s].sz = 0.0
+def _claim(slot, key):
+    """Start an empty slot for ``key``: no points yet."""
+    slot.key = key
+    slot.count = 0
+    slot.sx = 0.0
+    slot.sy = 0.0
+    slot.sz = 0.0
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -177,24 +194,23 @@ def _accumulate(slot, weight, fx, fy, fz):
 
 
 @nb.njit(cache=True, nogil=True)
-def _emit(pairs, used, nused, mask, vote, scan, out_keys, out_counts, out_sums, m):
+def _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m):
     """Write the listed pairs at output rows ``m, m + 1, ...`` in the order they were listed (first
     seen first); returns the next free row. ``vote``: one row per voxel instead, at its first
-    listed pair: the pair with most points, ties -> smallest label index (the key's low bits);
-    listed pairs with no points are skipped (their voxel was written at an earlier pair).
-
-    ``scan``: find each voxel's winner here (:func:`_best_of_voxel`, from its first listed pair);
-    else the winners are already in place (:func:`_vote_in_place`), and only the listed slots are
-    read (those :data:`GROUP` ahead prefetched).
+    listed pair: the pair with most points, ties -> smallest label index (the key's low bits),
+    found by scanning the voxel's run (:func:`_best_of_voxel`); listed pairs with no points are
+    skipped (their voxel was written at an earlier pair). The slots :data:`GROUP` ahead are
+    prefetched. ``out_keys`` may be ``used`` itself: row ``m`` is written after entry ``u >= m``
+    was read.
     """
     for u in range(nused):
         if u + GROUP < nused:
             _prefetch(pairs, used[u + GROUP])
         best = used[u]
         bc = pairs[best].count
-        if vote and bc == 0:
-            continue
-        if vote and scan:
+        if vote:
+            if bc == 0:
+                continue
             best, bc = _best_of_voxel(pairs, best, mask)
         m = _write(pairs[best], bc, out_keys, out_counts, out_sums, m)
     return m
@@ -222,26 +238,6 @@ def _best_of_voxel(pairs, first, mask):
             pairs[s].count = 0
         s = (s + 1) & mask
     return best, bc
-
-
-@nb.njit(cache=True, nogil=True)
-def _vote_in_place(pairs):
-    """The vote of every voxel of a table (at most half full), in one sequential pass over its
-    slots: each voxel's winning pair (:func:`_best_of_voxel`) is copied into the voxel's first
-    slot, its other pairs keep no points. Scanning from an empty slot, a probing run is entered
-    at its start, so the first pair met of each voxel is its first one."""
-    mask = np.int64(pairs.shape[0] - 1)
-    start = 0
-    while pairs[start].key != EMPTY:
-        start += 1
-    for t in range(1, pairs.shape[0] + 1):
-        s = (start + t) & mask
-        if pairs[s].key == EMPTY or pairs[s].count == 0:
-            continue
-        best, bc = _best_of_voxel(pairs, s, mask)
-        if best != s:
-            pairs[s] = pairs[best]
-        pairs[s].count = bc
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -274,6 +270,7 @@ def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel
     up with fewer than 2 points per pair has no such reuse: it is counted by bucket
     (:func:`_count_bucketed`) from the start. Both give the same output.
     """
+    xyz = np.ascontiguousarray(xyz, dtype=np.float64)  # the kernels read it raveled
     n = len(xyz)
     pairs = new_table(min(FIRST_TABLE, 1 << int(2 * (n + GROUP) - 1).bit_length()))  # fewer points: never grows
     used = np.empty(len(pairs) // 2, dtype=np.int64)
@@ -288,12 +285,19 @@ def count_points(xyz: np.ndarray, labels: np.ndarray, lut: np.ndarray, inv_voxel
         if 2 * nused > i:  # half full, and fewer than 2 points per pair so far
             return _count_bucketed(xyz, labels, lut, inv_voxel, tile_shift, nbuckets, vote)
         grown = new_table(grown_size(len(pairs), nused, i, n))
-        used = np.concatenate([used, np.empty(len(grown) // 2 - len(used), dtype=np.int64)])
-        seen = np.concatenate([seen, np.empty(len(grown) // 2 - len(seen), dtype=np.int64)])
+        used, seen = _extended(used, len(grown) // 2), _extended(seen, len(grown) // 2)
         _rehash(pairs, used, seen, nused, grown)
         pairs = grown
     keys, counts, sums = _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets)
     return keys, counts, sums, -1
+
+
+def _extended(a: np.ndarray, size: int) -> np.ndarray:
+    """``a`` at the front of a new array of ``size`` entries whose rest is left unwritten (its pages
+    are mapped only when the pairs reach them)."""
+    out = np.empty(size, dtype=a.dtype)
+    out[:len(a)] = a
+    return out
 
 
 def grown_size(size: int, nused: int, counted: int, n: int) -> int:
@@ -308,6 +312,34 @@ def grown_size(size: int, nused: int, counted: int, n: int) -> int:
     return grown
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _pack_group(flat, labels, lut, inv_voxel, i, g, mask, keys, slots, fracs):
+    """:func:`pack_key` of points ``i .. i + g - 1`` (``flat``: the ``(N, 3)`` coordinates
+    raveled): ``keys[j]`` the pair key (:data:`SKIP`: does not vote, :data:`BAD`: out of range or
+    not finite), ``slots[j]`` its home slot (:func:`_slot`), ``fracs[:, j]`` its in-voxel position.
+    Branch-free with unit-stride outputs, so that LLVM vectorises the loop over the coordinates
+    (the label lookup has a loop of its own); same values as :func:`pack_key`."""
+    for j in range(g):
+        keys[j] = vote_index(labels[i + j], lut)
+    pts = flat[3 * i:3 * (i + g)]
+    for j in range(g):
+        li = keys[j]
+        gx = pts[3 * j] * inv_voxel + XY_OFF
+        gy = pts[3 * j + 1] * inv_voxel + XY_OFF
+        gz = pts[3 * j + 2] * inv_voxel + Z_OFF
+        inside = (gx >= 0.0) & (gx < XY_RANGE) & (gy >= 0.0) & (gy < XY_RANGE) & (gz >= 0.0) & (gz < Z_RANGE)
+        gx = gx if inside else 0.0
+        gy = gy if inside else 0.0
+        gz = gz if inside else 0.0
+        ix, iy, iz = np.int64(gx), np.int64(gy), np.int64(gz)  # truncation == floor: all >= 0
+        key = (((ix << XY_BITS) | iy) << (Z_BITS + LABEL_BITS)) | (iz << LABEL_BITS) | li
+        slots[j] = _slot(key, mask)
+        keys[j] = SKIP if li < 0 else (key if inside else BAD)
+        fracs[0, j] = gx - ix
+        fracs[1, j] = gy - iy
+        fracs[2, j] = gz - iz
+
+
 @nb.njit(cache=True, nogil=True)
 def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, start, stop):
     """Count points ``start .. stop - 1`` in point order into one table ``pairs`` (``used`` lists
@@ -315,42 +347,45 @@ def _count_direct(xyz, labels, lut, inv_voxel, pairs, used, seen, nused, start, 
     half full (:func:`_half_full`).
 
     Returns ``(next point, nused, bad)``, ``bad`` = index of a non-finite or out-of-range point,
-    else -1. In groups of :data:`GROUP` points: pack the keys and prefetch their slots, then count
-    them. Each pair's sums are added point by point in point order, as the bucketed path does.
+    else -1. In groups of :data:`GROUP` points, pipelined: while a group is counted, the next one
+    is already packed (:func:`_pack_group`) and its slots are prefetched, one per point counted
+    (a group ahead, spread out). Each pair's sums are added point by point in point order, as the
+    bucketed path does.
     """
     mask = np.int64(pairs.shape[0] - 1)
     limit = _half_full(pairs.shape[0])
-    keys = np.empty(GROUP, dtype=np.int64)
-    fracs = np.empty((GROUP, 3), dtype=np.float32)
-    i = start
+    flat = xyz.reshape(-1)
+    keys = np.empty((2, GROUP), dtype=np.int64)
+    slots = np.empty((2, GROUP), dtype=np.int64)
+    fracs = np.empty((2, 3, GROUP), dtype=np.float32)
+    i, g, b = start, min(GROUP, stop - start), 0
+    _pack_group(flat, labels, lut, inv_voxel, i, g, mask, keys[0], slots[0], fracs[0])
+    for j in range(g):
+        _prefetch(pairs, slots[0, j])
     while i < stop and nused <= limit:
-        g = min(GROUP, stop - i)
-        for j in range(g):
-            keys[j] = -1
-            li = vote_index(labels[i + j], lut)
-            if li < 0:
+        nxt = i + g
+        gn = min(GROUP, stop - nxt)
+        if gn > 0:
+            _pack_group(flat, labels, lut, inv_voxel, nxt, gn, mask, keys[1 - b], slots[1 - b], fracs[1 - b])
+        group_keys, group_slots, group_fracs, ahead = keys[b], slots[b], fracs[b], slots[1 - b]
+        for t in range(g):
+            j = np.uint64(t)  # unsigned, as in _find_from
+            if t < gn:
+                _prefetch(pairs, ahead[j])
+            key = group_keys[j]
+            if key < 0:
+                if key == BAD:
+                    return i + t, nused, i + t
                 continue
-            p = xyz[i + j]
-            key, fx, fy, fz = pack_key(p[0] * inv_voxel, p[1] * inv_voxel, p[2] * inv_voxel, li)
-            if key == -1:
-                return i + j, nused, i + j
-            _prefetch(pairs, _slot(key, mask))
-            keys[j] = key
-            fracs[j, 0] = fx
-            fracs[j, 1] = fy
-            fracs[j, 2] = fz
-        for j in range(g):
-            key = keys[j]
-            if key == -1:
-                continue
-            s = _find(pairs, key, mask)
-            if pairs[s].key == EMPTY:
-                _claim(pairs, s, key)
+            s = _find_from(pairs, key, group_slots[j], mask)
+            slot = pairs[np.uint64(s)]
+            if slot.key == EMPTY:
+                _claim(slot, key)
                 used[nused] = s
                 seen[nused] = key
                 nused += 1
-            _accumulate(pairs[s], np.uint32(1), fracs[j, 0], fracs[j, 1], fracs[j, 2])
-        i += g
+            _accumulate(slot, np.uint32(1), group_fracs[0, j], group_fracs[1, j], group_fracs[2, j])
+        i, g, b = nxt, gn, 1 - b
     return i, nused, -1
 
 
@@ -374,8 +409,8 @@ def _rehash(old, used, seen, nused, new):
 def _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets):
     """The direct path's pairs (or votes) in the bucketed path's order: by bucket, then first seen.
     The listed slots are put in that order first (a stable counting sort of ``used`` by the bucket
-    of its key in ``seen``: 8 bytes moved per pair), the votes are found in one sequential pass over
-    the table (:func:`_vote_in_place`), then :func:`_emit` writes the rows in that order."""
+    of its key in ``seen``: 8 bytes moved per pair), then :func:`_emit` writes the rows (finding
+    each voxel's vote) in that order."""
     mask = np.int64(pairs.shape[0] - 1)
     hist = _bucket_starts(seen[:nused], tile_shift, nbuckets)
     bmask = np.int64(nbuckets - 1)
@@ -384,12 +419,10 @@ def _direct_output(pairs, used, seen, nused, vote, tile_shift, nbuckets):
         b = _key_bucket(seen[u], tile_shift, bmask)
         order[hist[b]] = used[u]
         hist[b] += 1
-    keys = np.empty(nused, dtype=np.int64)
+    keys = order  # a row is written after its listed slot was read (row <= index): in place
     counts = np.empty(nused, dtype=np.uint32)
     sums = np.empty((nused, 3), dtype=np.float32)
-    if vote:
-        _vote_in_place(pairs)
-    m = _emit(pairs, order, nused, mask, vote, False, keys, counts, sums, 0)
+    m = _emit(pairs, order, nused, mask, vote, keys, counts, sums, 0)
     if m < nused // 2:
         return keys[:m].copy(), counts[:m].copy(), sums[:m].copy()
     return keys[:m], counts[:m], sums[:m]
@@ -517,12 +550,12 @@ def _reduce_sorted(sorted_keys, sorted_w, sorted_sums, hist, nbuckets, vote):
             key = sorted_keys[j]
             s = _find(pairs, key, mask)
             if pairs[s].key == EMPTY:
-                _claim(pairs, s, key)
+                _claim(pairs[s], key)
                 used[nused] = s
                 nused += 1
             _accumulate(pairs[s], np.uint32(1) if unit else sorted_w[j], sorted_sums[j, 0], sorted_sums[j, 1],
                         sorted_sums[j, 2])
-        m = _emit(pairs, used, nused, mask, vote, True, out_keys, out_counts, out_sums, m)
+        m = _emit(pairs, used, nused, mask, vote, out_keys, out_counts, out_sums, m)
         _clear(pairs, used, nused)
     if m < total // 2:
         return out_keys[:m].copy(), out_counts[:m].copy(), out_sums[:m].copy()
