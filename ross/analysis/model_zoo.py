@@ -175,13 +175,14 @@ class RunQuality:
 #: classes and the data folder); within ``data`` every key but these is recipe
 _RECIPE_KEYS = ("data", "task", "optimizer", "scheduler", "trainer", "compile")
 _TRAINER_RECIPE = ("max_steps", "max_epochs", "precision", "accumulate_grad_batches", "gradient_clip_val")
-_DATA_NOT_RECIPE = ("root", "generate", "num_workers", "pin_memory", "seed", "transform_on")
+_DATA_NOT_RECIPE = ("root", "generate", "num_workers", "pin_memory", "seed", "transform_on", "input", "classes")
 
 
 def recipe_id(cfg: Mapping[str, Any]) -> str:
     """A short fingerprint (6 hex digits) of how a run was trained: its data options (augmentation,
     target, splits, batch size, ...), loss, optimizer, schedule, length and precision; not its seed,
-    model, data folder, paths, loader workers or logging. Runs with equal ids are seeds of one recipe."""
+    model, input, class set, data folder, paths, loader workers or logging (the zoo's table keys
+    and what does not change the model). Runs with equal ids are seeds of one recipe."""
     node: dict[str, Any] = {k: cfg.get(k) for k in _RECIPE_KEYS}
     if isinstance(node["data"], Mapping):
         node["data"] = {k: v for k, v in node["data"].items() if k not in _DATA_NOT_RECIPE}
