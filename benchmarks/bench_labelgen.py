@@ -204,7 +204,8 @@ def main() -> None:
             print(f"[vote:{name}] {v['points']:,} points -> {v['voxels']:,} voxels at 0.2 m, best of "
                   f"{args.vote_repeats}: ross voxel_vote {vw:.3f} s (CPU {vc:.3f} s); floors: reading the points "
                   f"{rw:.3f} s, packing their keys {kw:.3f} s (CPU {kc:.3f} s)")
-            print(f"[vote:{name}] voxel_vote / key-packing floor: {vw / kw:.2f}x wall, {vc / kc:.2f}x CPU (goal <= 2x)")
+            goal = "goal <= 2x" if name == "twin sweeps" else "no goal: one point per voxel, a cloud without reuse"
+            print(f"[vote:{name}] voxel_vote / key-packing floor: {vw / kw:.2f}x wall, {vc / kc:.2f}x CPU ({goal})")
             if "speedup" in v:
                 print(f"[vote:{name}] open3d {v['open3d_version']} voxel_down_sample {v['open3d_voxel_down_sample_s']:.3f} s "
                       f"({v['open3d_voxels']:,} voxels) -> ross is {v['speedup']:.1f}x faster (goal >= 20x); "
