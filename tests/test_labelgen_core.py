@@ -416,3 +416,35 @@ def test_label_report_scores_count_labels_outside_the_merge_as_misses():
     assert s["acc"]["ground"] == pytest.approx(0.8) and s["acc"]["obstacles"] is None  # no obstacle truth
     assert s["miou"] == pytest.approx(np.mean([80 / 102, 6 / 15, 0.0]))
     assert s["agreement"] == pytest.approx(86 / 110) and s["coverage"] == pytest.approx(110 / 200)
+
+
+def test_group_packing_equals_pack_key_point_for_point() -> None:
+    """The direct pass's vectorised packing (``_pack_group``) gives ``pack_key``'s key and in-voxel
+    fractions for every point (borders of the key's range, NaN, void labels included), and marks a
+    point outside the range as BAD and a non-voting one as SKIP, as the scalar path treats them."""
+    rng = np.random.default_rng(4)
+    inv_voxel, g = 5.0, voxel_keys.GROUP
+    edge = float(voxel_keys.XY_OFF) / inv_voxel  # the key's x/y range ends here (metres)
+    zedge = float(voxel_keys.Z_OFF) / inv_voxel
+    pts = rng.uniform(-60, 60, (g, 3))
+    pts[:8, 0] = [edge, -edge, edge - 1e-9, -edge - 1e-9, np.nan, np.inf, 0.0, -0.0]
+    pts[8:12, 2] = [zedge, -zedge, zedge - 1e-9, -zedge - 1e-9]
+    pts[12:20] = np.round(pts[12:20] * inv_voxel) / inv_voxel  # on voxel borders
+    labels = rng.choice(np.array([0, 1, 3, 4, 19, 7, 250], dtype=np.uint16), g)
+    labels[:20] = 3  # the border cases vote (grass)
+    lut, mask = voxel_keys.ID_TO_INDEX, np.int64((1 << 20) - 1)
+    keys, slots = np.empty(g, np.int64), np.empty(g, np.int64)
+    fracs = np.empty((3, g), np.float32)
+    voxel_keys._pack_group(np.ascontiguousarray(pts).reshape(-1), labels, lut, inv_voxel, 0, g, mask, keys, slots,
+                           fracs)
+    for j in range(g):
+        li = voxel_keys.vote_index(labels[j], lut)
+        key, fx, fy, fz = voxel_keys.pack_key(pts[j, 0] * inv_voxel, pts[j, 1] * inv_voxel, pts[j, 2] * inv_voxel, li)
+        if li < 0:
+            assert keys[j] == voxel_keys.SKIP, j
+        elif key == -1:
+            assert keys[j] == voxel_keys.BAD, j
+        else:
+            assert keys[j] == key and slots[j] == voxel_keys._slot(key, mask), j
+            assert tuple(fracs[:, j]) == (np.float32(fx), np.float32(fy), np.float32(fz)), j
+    assert {voxel_keys.SKIP, voxel_keys.BAD} <= set(keys.tolist()) and (keys >= 0).sum() > g // 2
