@@ -169,8 +169,8 @@ def refine_extrinsic(pairs: Pairs, T_start: np.ndarray, model: EnergyModel, cfg:
 
     Minimises ``Σ ρ((E_i - f(e_i, r_i) - b) / σ) + prior`` over ``(z, roll, pitch, b)``: ``σ`` the
     model's cross-validated error, ``ρ`` soft-L1 (the priors stay quadratic: Gaussian, so a few
-    targets whose energies the model misses cannot pull the mount many tolerances away), ``b`` the radar's gain offset against the
-    training rigs (prior ``cfg.prior_gain_db``), and Gaussian priors around ``T_prior`` (default
+    targets whose energies the model misses cannot pull the mount many tolerances away), ``b`` the
+    radar's gain offset against the training rigs (prior ``cfg.prior_gain_db``), and Gaussian priors around ``T_prior`` (default
     ``T_start``: the nominal mount) of the rig's mounting tolerance ``cfg.prior_z_m`` /
     ``cfg.prior_deg``. Several starts within the tolerance; the lowest cost wins."""
     v0 = to_xyz_rpy(T_start)
