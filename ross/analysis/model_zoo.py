@@ -141,7 +141,8 @@ def _measure(net: nn.Module, name: str, *, in_channels: int, size_px: int, devic
 @dataclass
 class RunQuality:
     """The runs of one (model, input, classes, data, recipe): their mIoU and per-class IoU over seeds.
-    A baseline's group has ``model`` ``"baseline: <kind>"``, ``input`` ``None`` and no seeds."""
+    A baseline's group has ``model`` ``"baseline: <kind>"``, ``input`` ``None``, no seeds, and for
+    ``recipe`` what it was scored against (``label`` or ``truth``)."""
 
     model: str
     input: str | None
